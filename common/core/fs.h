@@ -1,0 +1,19 @@
+#pragma once
+// File helpers that never leave a half-written result behind.
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace casrl {
+
+// Writes `data` to `path` atomically: temporary file in the same folder, fsync, rename.
+// On failure throws OutputError and leaves any existing `path` untouched.
+void write_file_atomic(const std::filesystem::path& path, std::string_view data);
+
+// Creates `dir` (and parents) and checks that a file can be created in it; throws OutputError naming it.
+void ensure_writable_dir(const std::filesystem::path& dir);
+
+// Reads a whole file; throws InputError naming the path when it is missing or unreadable.
+std::string read_file(const std::filesystem::path& path);
+
+}  // namespace casrl

@@ -1,0 +1,1 @@
+# orca: populated by its issue

@@ -1,0 +1,1 @@
+# sim: populated by its issue

@@ -1,0 +1,1 @@
+# snn: populated by its issue

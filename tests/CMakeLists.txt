@@ -1,0 +1,24 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+# Shared read-only data (spec fixtures, test cases) lives beside the repository.
+set(CASRL_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "Path of the shared/ folder")
+
+# casrl_add_test(<name> SOURCES ... LIBS ... [LABELS ...])
+# One executable per unit test file; every TEST_CASE is registered with ctest.
+function(casrl_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE Catch2::Catch2WithMain ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE CASRL_SHARED_DIR="${CASRL_SHARED_DIR}"
+    CASRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CASRL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  casrl_warnings(${name})
+  set(labels unit)
+  if(ARG_LABELS)
+    set(labels ${ARG_LABELS})
+  endif()
+  catch_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 30)
+endfunction()
+
+add_subdirectory(unit)
+add_subdirectory(integration)

@@ -1,0 +1,2 @@
+casrl_add_test(core_rng_test SOURCES core_rng_test.cpp LIBS casrl::core)
+casrl_add_test(core_fs_test SOURCES core_fs_test.cpp LIBS casrl::core)
