@@ -1,0 +1,14 @@
+#pragma once
+// Subcommands of the `casrl` CLI. Each cmd_*.cpp defines one add_*_command; main.cpp registers them.
+// A command reports failure by throwing casrl::Error (or a subclass that sets the exit code).
+#include <CLI/CLI.hpp>
+#include <filesystem>
+
+namespace casrl::cli {
+
+void add_nn_command(CLI::App& app);
+
+// The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
+std::filesystem::path shared_dir();
+
+}  // namespace casrl::cli

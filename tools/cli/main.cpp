@@ -1,0 +1,32 @@
+#include <spdlog/spdlog.h>
+
+#include <cstdlib>
+#include <exception>
+
+#include "commands.h"
+#include "core/error.h"
+
+namespace casrl::cli {
+
+std::filesystem::path shared_dir() {
+  if (const char* env = std::getenv("CASRL_SHARED"); env != nullptr && *env != '\0') return env;
+  return CASRL_DEFAULT_SHARED_DIR;
+}
+
+}  // namespace casrl::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{"casrl: spiking-neural-network collision avoidance (simulator, evaluation, training)"};
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "Show help for every subcommand");
+  casrl::cli::add_nn_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : casrl::kExitUsage;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return casrl::exit_code_for(e);
+  }
+  return 0;
+}
