@@ -1,1 +1,6 @@
+find_package(benchmark REQUIRED)
 
+add_executable(orca_bench orca_bench.cpp)
+target_link_libraries(orca_bench PRIVATE casrl::orca benchmark::benchmark)
+target_compile_definitions(orca_bench PRIVATE CASRL_SHARED_DIR="${CASRL_SHARED_DIR}")
+casrl_warnings(orca_bench)

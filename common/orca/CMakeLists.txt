@@ -1,1 +1,1 @@
-# orca: populated by its issue
+casrl_library(orca SOURCES orca.cpp DEPS casrl::core)

@@ -1,2 +1,3 @@
 casrl_add_test(core_rng_test SOURCES core_rng_test.cpp LIBS casrl::core)
 casrl_add_test(core_fs_test SOURCES core_fs_test.cpp LIBS casrl::core)
+casrl_add_test(orca_solver_test SOURCES orca_solver_test.cpp LIBS casrl::orca)
