@@ -216,7 +216,7 @@ TEST_CASE("orca: overlapping pair uses the one-step branch and separates", "[orc
   CHECK(out[1].x >= 0.5 * 0.1 / p.time_step_s - 1e-9);
 }
 
-TEST_CASE("orca: random crowds never exceed max speed; workspace does not reallocate", "[orca]") {
+TEST_CASE("orca: random crowds never exceed max speed, workspace does not reallocate", "[orca]") {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Workspace ws;
