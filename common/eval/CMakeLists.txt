@@ -1,1 +1,1 @@
-# eval: populated by its issue
+# eval
