@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   CLI::App app{"casrl: spiking-neural-network collision avoidance (simulator, evaluation, training)"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
+  casrl::cli::add_eval_command(app);
+  casrl::cli::add_bench_command(app);
   casrl::cli::add_nn_command(app);
   try {
     app.parse(argc, argv);

@@ -1,0 +1,92 @@
+// `casrl bench sim`: simulator throughput (agent-steps per second, one thread), medians over repetitions.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <sstream>
+
+#include "commands.h"
+#include "core/error.h"
+#include "eval/harness.h"
+#include "sim/baseline_policies.h"
+#include "sim/testcases.h"
+
+namespace casrl::cli {
+
+namespace {
+
+struct BenchArgs {
+  std::string what = "sim";
+  int reps = 5;
+  double min_seconds = 0.5;
+  std::string agents = "4,10";
+};
+
+struct Measurement {
+  double agent_steps_per_s;
+  double env_steps_per_s;
+};
+
+// Runs all cases (as the Table I harness does) until min_seconds have passed; counts env steps x N.
+Measurement measure(const std::vector<sim::TestCase>& cases, sim::Policy& policy, double min_seconds) {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  std::int64_t env_steps = 0;
+  std::int64_t agent_steps = 0;
+  double el = 0;
+  do {
+    for (const auto& tc : cases) {
+      const eval::CaseRecord r = eval::run_case(tc, policy, eval::Protocol::kTable1);
+      env_steps += r.steps;
+      agent_steps += static_cast<std::int64_t>(r.steps) * static_cast<std::int64_t>(tc.agents.size());
+    }
+    el = std::chrono::duration<double>(clock::now() - t0).count();
+  } while (el < min_seconds);
+  return {static_cast<double>(agent_steps) / el, static_cast<double>(env_steps) / el};
+}
+
+void run_bench(const BenchArgs& a) {
+  if (a.what != "sim") throw UsageError("unknown benchmark '" + a.what + "' (expected: sim)");
+  const auto dir = shared_dir() / "data" / "testcases";
+  fmt::print("simulator throughput, single thread, Table I protocol over the 500-case sets; median of {} runs\n",
+             a.reps);
+  fmt::print("{:<9} {:>3} {:>16} {:>14} {:>10}\n", "policy", "N", "agent-steps/s", "env-steps/s", "spread");
+  std::stringstream ss(a.agents);
+  std::string item;
+  std::vector<int> ns;
+  while (std::getline(ss, item, ',')) ns.push_back(std::stoi(item));
+  for (const std::string pol : {"noncoop", "orca"}) {
+    for (int n : ns) {
+      const auto cases = sim::load_test_cases(sim::test_case_path(dir, n));
+      auto policy = eval::policy_factory(pol)();
+      std::vector<double> rates;
+      std::vector<double> env_rates;
+      measure(cases, *policy, 0.05);  // warm-up
+      for (int r = 0; r < a.reps; ++r) {
+        const Measurement m = measure(cases, *policy, a.min_seconds);
+        rates.push_back(m.agent_steps_per_s);
+        env_rates.push_back(m.env_steps_per_s);
+      }
+      std::sort(rates.begin(), rates.end());
+      std::sort(env_rates.begin(), env_rates.end());
+      const double med = rates[rates.size() / 2];
+      fmt::print("{:<9} {:>3} {:>16.0f} {:>14.0f} {:>9.1f}%\n", pol, n, med, env_rates[env_rates.size() / 2],
+                 100.0 * (rates.back() - rates.front()) / med);
+    }
+  }
+}
+
+}  // namespace
+
+void add_bench_command(CLI::App& app) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* sub = app.add_subcommand("bench", "Benchmarks (prints results): sim");
+  sub->add_option("what", args->what, "sim")->capture_default_str();
+  sub->add_option("--reps", args->reps, "Repetitions (median reported)")->capture_default_str();
+  sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")->capture_default_str();
+  sub->add_option("--agents", args->agents, "Agent counts")->capture_default_str();
+  sub->callback([args] { run_bench(*args); });
+}
+
+}  // namespace casrl::cli

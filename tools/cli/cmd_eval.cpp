@@ -1,0 +1,148 @@
+// `casrl eval`: the Table I harness over the 500-case sets.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <filesystem>
+#include <set>
+#include <sstream>
+
+#include "commands.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "eval/harness.h"
+#include "eval/metrics.h"
+#include "eval/paper.h"
+#include "eval/svg.h"
+
+namespace casrl::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct EvalArgs {
+  std::string policy = "orca";
+  std::string agents = "2,3,4,6,8,10";
+  std::string protocol = "table1";
+  std::string out = "eval_out";
+  std::string svg_dir;
+  std::string cases;
+  std::string testcases;
+  int threads = 0;
+};
+
+std::vector<int> parse_int_list(const std::string& s, const char* what) {
+  std::vector<int> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) continue;
+    std::size_t used = 0;
+    int v = 0;
+    try {
+      v = std::stoi(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != item.size() || v < 0) throw UsageError(fmt::format("{}: '{}' is not a non-negative integer", what, item));
+    out.push_back(v);
+  }
+  if (out.empty()) throw UsageError(fmt::format("{}: empty list", what));
+  return out;
+}
+
+// File-name-safe policy label: "orca", "ckpt:models/x.ckpt" -> "ckpt_x".
+std::string policy_label(const std::string& spec) {
+  if (spec.rfind("ckpt:", 0) == 0) return "ckpt_" + fs::path(spec.substr(5)).stem().string();
+  return spec;
+}
+
+std::string fmt3(double v) { return std::isnan(v) ? "  n/a" : fmt::format("{:.3f}", v); }
+
+void run_eval(const EvalArgs& a) {
+  const eval::Protocol protocol = eval::parse_protocol(a.protocol);
+  const eval::PolicyFactory factory = eval::policy_factory(a.policy);
+  const std::vector<int> ns = parse_int_list(a.agents, "--agents");
+  const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
+  // Check everything before running anything: every N has its set, and the output folders are writable.
+  for (int n : ns) {
+    if (n < 2) throw UsageError(fmt::format("--agents: N must be at least 2, got {}", n));
+    const fs::path p = sim::test_case_path(tc_dir, n);
+    if (!fs::exists(p)) throw InputError(fmt::format("no test cases for N = {}: {} does not exist", n, p.string()));
+  }
+  std::vector<int> svg_cases;
+  if (!a.svg_dir.empty()) {
+    svg_cases = parse_int_list(a.cases.empty() ? "0" : a.cases, "--cases");
+  } else if (!a.cases.empty()) {
+    throw UsageError("--cases needs --svg DIR");
+  }
+  ensure_writable_dir(a.out);
+  if (!a.svg_dir.empty()) ensure_writable_dir(a.svg_dir);
+
+  const std::string label = policy_label(a.policy);
+  const auto method = eval::paper_method_for_policy(a.policy);
+  std::string table = fmt::format("policy {} | protocol {} | 500-case sets from {}\n", a.policy, to_string(protocol),
+                                  tc_dir.string());
+  table += "  N | %fail  = %coll  + %stuck | both | all-at-goal   | extra time p50 / p75 / p90 (s)\n";
+  std::string summary = "n_agents,cases,pct_failures,pct_collisions,pct_stuck,both,all_at_goal,etg_p50,etg_p75,etg_p90\n";
+  for (int n : ns) {
+    const auto cases = sim::load_test_cases(sim::test_case_path(tc_dir, n));
+    eval::EvalOptions opt;
+    opt.protocol = protocol;
+    opt.threads = a.threads;
+    opt.progress_label = fmt::format("eval {} N={}", label, n);
+    const auto records = eval::run_cases(cases, factory, opt);
+    const fs::path csv = fs::path(a.out) / fmt::format("{}_agents_{:02d}.csv", label, n);
+    eval::write_records_csv(csv, records);
+    const eval::Table1Metrics m = eval::compute_table1(records);
+    table += fmt::format("{:>3} | {:6.3f} = {:6.3f} + {:6.3f} | {:>4} | {:>3} ({:5.1f}%) | {} / {} / {}\n", n,
+                         m.pct_failures, m.pct_collisions, m.pct_stuck, m.both, m.successes,
+                         100.0 * m.successes / std::max(1, m.cases), fmt3(m.etg_p50), fmt3(m.etg_p75),
+                         fmt3(m.etg_p90));
+    if (method) {
+      if (const auto row = eval::paper_table1(*method, n)) {
+        table += fmt::format("    | {:6.1f} = {:6.1f} + {:6.1f} |      |               | {:.2f} / {:.2f} / {:.2f}"
+                             "   <- paper {}\n",
+                             row->pct_failures, row->pct_collisions, row->pct_stuck, row->etg_p50, row->etg_p75,
+                             row->etg_p90, *method);
+      }
+    }
+    summary += fmt::format("{},{},{},{},{},{},{},{},{},{}\n", n, m.cases, m.pct_failures, m.pct_collisions,
+                           m.pct_stuck, m.both, m.successes, m.etg_p50, m.etg_p75, m.etg_p90);
+    for (int c : svg_cases) {
+      if (c >= static_cast<int>(cases.size())) {
+        throw UsageError(fmt::format("--cases: case {} does not exist for N = {} ({} cases)", c, n, cases.size()));
+      }
+      auto policy = factory();
+      eval::Trajectory traj;
+      const eval::CaseRecord rec = eval::run_case(cases[static_cast<std::size_t>(c)], *policy, protocol, &traj);
+      eval::SvgOptions so;
+      so.title = fmt::format("{} N={} case {}", a.policy, n, c);
+      const fs::path svg = fs::path(a.svg_dir) / fmt::format("{}_agents_{:02d}_case_{:03d}.svg", label, n, c);
+      write_file_atomic(svg, eval::render_case_svg(traj, rec, so));
+      spdlog::info("wrote {}", svg.string());
+    }
+    spdlog::info("wrote {}", csv.string());
+  }
+  write_file_atomic(fs::path(a.out) / fmt::format("{}_{}_summary.csv", label, to_string(protocol)), summary);
+  fmt::print("{}", table);
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app) {
+  auto args = std::make_shared<EvalArgs>();
+  CLI::App* sub = app.add_subcommand("eval", "Evaluate a policy on the 500-case sets and print the Table I block");
+  sub->add_option("--policy", args->policy, "orca | noncoop | static | ckpt:PATH")->capture_default_str();
+  sub->add_option("--agents", args->agents, "Comma-separated agent counts")->capture_default_str();
+  sub->add_option("--protocol", args->protocol, "table1 (10x time budget) | paper-casrl (5x)")->capture_default_str();
+  sub->add_option("--out", args->out, "Folder for <policy>_agents_NN.csv")->capture_default_str();
+  sub->add_option("--svg", args->svg_dir, "Also draw the cases of --cases as SVG into this folder");
+  sub->add_option("--cases", args->cases, "Comma-separated case indices to draw (with --svg)");
+  sub->add_option("--testcases", args->testcases, "Folder holding agents_NN.csv (default: shared/data/testcases)");
+  sub->add_option("--threads", args->threads, "Worker threads (0: one per core)")->capture_default_str();
+  sub->callback([args] { run_eval(*args); });
+}
+
+}  // namespace casrl::cli
