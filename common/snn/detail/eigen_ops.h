@@ -1,0 +1,125 @@
+#pragma once
+// Internal to the snn .cpp files: Eigen types, spike functions, surrogate gradients and neuron scans.
+// Keep this out of public headers (heavy templates).
+#include <Eigen/Dense>
+#include <cmath>
+#include <vector>
+
+#include "snn/params.h"
+
+namespace casrl::snn::detail {
+
+template <class S>
+using Mat = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;  // column-major: one column per position
+template <class S>
+using MatR = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+template <class S>
+using Vec = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+
+// A Linear layer (or bias-free matrix) inside a ParamSet; W is [out, in] row-major as stored.
+struct Lin {
+  int w = -1, b = -1;
+  int out = 0, in = 0;
+};
+
+template <class S>
+Eigen::Map<const MatR<S>> W(const ParamSet<S>& ps, const Lin& l) {
+  return Eigen::Map<const MatR<S>>(ps[static_cast<std::size_t>(l.w)].value.data(), l.out, l.in);
+}
+template <class S>
+Eigen::Map<MatR<S>> gW(ParamSet<S>& ps, const Lin& l) {
+  return Eigen::Map<MatR<S>>(ps[static_cast<std::size_t>(l.w)].grad.data(), l.out, l.in);
+}
+template <class S>
+Eigen::Map<const Vec<S>> bvec(const ParamSet<S>& ps, int idx, int n) {
+  return Eigen::Map<const Vec<S>>(ps[static_cast<std::size_t>(idx)].value.data(), n);
+}
+template <class S>
+Eigen::Map<Vec<S>> gvec(ParamSet<S>& ps, int idx, int n) {
+  return Eigen::Map<Vec<S>>(ps[static_cast<std::size_t>(idx)].grad.data(), n);
+}
+
+// y = W x + b for every column of x.
+template <class S, class X, class Y>
+void linear(const ParamSet<S>& ps, const Lin& l, const X& x, Y&& y) {
+  y.noalias() = W(ps, l) * x;
+  if (l.b >= 0) y.colwise() += bvec(ps, l.b, l.out);
+}
+
+// Accumulates the parameter gradients of y = W x + b given gy; x and gy have the same columns.
+template <class S, class X, class G>
+void linear_grad_params(ParamSet<S>& ps, const Lin& l, const X& x, const G& gy) {
+  gW(ps, l).noalias() += gy * x.transpose();
+  if (l.b >= 0) gvec(ps, l.b, l.out).noalias() += gy.rowwise().sum();
+}
+
+// Spike functions (README §3): R fires on v > 0.5, S and G on v >= 0.
+enum class Spike { R, S, G };
+
+template <class S>
+inline S fire(Spike k, S v) {
+  if (k == Spike::R) return v > S(0.5) ? S(1) : S(0);
+  return v >= S(0) ? S(1) : S(0);
+}
+
+template <class S>
+inline S surrogate(Spike k, S v) {
+  switch (k) {
+    case Spike::R:
+      return std::abs(v - S(0.5)) < S(0.5) ? S(1) : S(0);
+    case Spike::S: {
+      const S sg = S(1) / (S(1) + std::exp(-S(4) * v));
+      return S(4) * sg * (S(1) - sg);
+    }
+    case Spike::G:
+    default: {
+      const S a = S(2) * v;
+      return S(1.1283791670955126) * std::exp(-(a * a));  // 2/sqrt(pi)
+    }
+  }
+}
+
+// One time step of a reset neuron on contiguous arrays: v <- lam * v_prev * (1 - s_prev) + c; s = fire(v).
+// `first` means v_prev = s_prev = 0. v, s may be the step-t block of a [F x T*P] cache.
+template <class S>
+inline void neuron_step(Spike k, S lam, bool first, const S* v_prev, const S* s_prev, const S* c, S* v, S* s,
+                        std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const S vv = first ? c[i] : (lam == S(1) ? v_prev[i] * (S(1) - s_prev[i]) : lam * v_prev[i] * (S(1) - s_prev[i])) + c[i];
+    v[i] = vv;
+    s[i] = fire(k, vv);
+  }
+}
+
+// Backward through time of a reset neuron (surrogate gradients, differentiated reset) on raw arrays holding
+// T consecutive steps of n values each. g: in = dL/ds_t from downstream layers at step t; out = dL/dc_t.
+template <class S>
+void neuron_backward(Spike k, S lam, int T, std::size_t n, const S* v, const S* s, S* g) {
+  std::vector<S> gv_next(n, S(0));
+  for (int t = T - 1; t >= 0; --t) {
+    const S* vt = v + static_cast<std::size_t>(t) * n;
+    const S* st = s + static_cast<std::size_t>(t) * n;
+    S* gt = g + static_cast<std::size_t>(t) * n;
+    const bool last = t == T - 1;
+    for (std::size_t i = 0; i < n; ++i) {
+      S gs = gt[i];
+      S gv = S(0);
+      if (!last) {
+        gs += gv_next[i] * (-lam * vt[i]);
+        gv = gv_next[i] * (lam * (S(1) - st[i]));
+      }
+      gv += gs * surrogate(k, vt[i]);
+      gt[i] = gv;
+      gv_next[i] = gv;
+    }
+  }
+}
+
+// The same on [F x T*cols] caches.
+template <class S>
+void neuron_backward(Spike k, S lam, int T, const Mat<S>& v, const Mat<S>& s, Mat<S>& g) {
+  const std::size_t n = static_cast<std::size_t>(v.rows()) * static_cast<std::size_t>(v.cols() / T);
+  neuron_backward(k, lam, T, n, v.data(), s.data(), g.data());
+}
+
+}  // namespace casrl::snn::detail
