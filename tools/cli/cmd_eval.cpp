@@ -66,10 +66,17 @@ void run_eval(const EvalArgs& a) {
   const std::vector<int> ns = parse_int_list(a.agents, "--agents");
   const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
   // Check everything before running anything: every N has its set, and the output folders are writable.
+  // Load every set first, so a missing or malformed one fails before any result is written.
+  std::vector<std::vector<sim::TestCase>> sets;
   for (int n : ns) {
     if (n < 2) throw UsageError(fmt::format("--agents: N must be at least 2, got {}", n));
     const fs::path p = sim::test_case_path(tc_dir, n);
     if (!fs::exists(p)) throw InputError(fmt::format("no test cases for N = {}: {} does not exist", n, p.string()));
+    sets.push_back(sim::load_test_cases(p));
+    if (sets.back().front().agents.size() != static_cast<std::size_t>(n)) {
+      throw InputError(fmt::format("{} holds cases of {} agents, expected {}", p.string(),
+                                   sets.back().front().agents.size(), n));
+    }
   }
   std::vector<int> svg_cases;
   if (!a.svg_dir.empty()) {
@@ -86,8 +93,9 @@ void run_eval(const EvalArgs& a) {
                                   tc_dir.string());
   table += "  N | %fail  = %coll  + %stuck | both | all-at-goal   | extra time p50 / p75 / p90 (s)\n";
   std::string summary = "n_agents,cases,pct_failures,pct_collisions,pct_stuck,both,all_at_goal,etg_p50,etg_p75,etg_p90\n";
-  for (int n : ns) {
-    const auto cases = sim::load_test_cases(sim::test_case_path(tc_dir, n));
+  for (std::size_t si = 0; si < ns.size(); ++si) {
+    const int n = ns[si];
+    const auto& cases = sets[si];
     eval::EvalOptions opt;
     opt.protocol = protocol;
     opt.threads = a.threads;

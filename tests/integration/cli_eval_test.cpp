@@ -1,0 +1,130 @@
+// `casrl eval` end to end: result files, SVG drawing, and clear errors with exit codes on bad input.
+#include <catch2/catch.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kCli = std::string(CASRL_BINARY_DIR) + "/tools/cli/casrl";
+const fs::path kShared = CASRL_SHARED_DIR;
+
+struct Result {
+  int code;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = kCli + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("casrl_cli_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::size_t count_lines(const fs::path& p) {
+  std::ifstream in(p);
+  std::size_t n = 0;
+  std::string line;
+  while (std::getline(in, line)) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("eval writes one row per case and draws the requested cases", "[cli][eval]") {
+  const fs::path out = fresh_dir("ok");
+  const Result r = run("eval --policy orca --agents 2,4 --out " + out.string() + " --svg " + (out / "svg").string() +
+                       " --cases 0,17");
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  for (const char* f : {"orca_agents_02.csv", "orca_agents_04.csv"}) {
+    REQUIRE(fs::exists(out / f));
+    CHECK(count_lines(out / f) == 501);
+  }
+  std::ifstream in(out / "orca_agents_04.csv");
+  std::string header;
+  std::getline(in, header);
+  CHECK(header ==
+        "case,steps,collision,all_at_goal,any_stuck,outcome,time_to_goal_0,time_to_goal_1,time_to_goal_2,"
+        "time_to_goal_3,extra_time_to_goal_0,extra_time_to_goal_1,extra_time_to_goal_2,extra_time_to_goal_3");
+  CHECK(r.output.find("paper ORCA") != std::string::npos);
+  CHECK(r.output.find(" 2 |  4.400 =  4.400 +  0.000") != std::string::npos);
+  const fs::path svg = out / "svg" / "orca_agents_04_case_017.svg";
+  REQUIRE(fs::exists(svg));
+  std::stringstream ss;
+  ss << std::ifstream(svg).rdbuf();
+  CHECK(ss.str().rfind("<svg", 0) == 0);
+  CHECK(ss.str().find("polyline") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("unknown policy is a usage error naming the accepted values", "[cli][eval]") {
+  const fs::path out = fresh_dir("pol");
+  const Result r = run("eval --policy rvo3 --agents 2 --out " + out.string());
+  CHECK(r.code == 2);
+  CHECK(r.output.find("unknown policy 'rvo3'") != std::string::npos);
+  CHECK(fs::is_empty(out));
+  fs::remove_all(out);
+}
+
+TEST_CASE("an N without a test file fails before anything is written", "[cli][eval]") {
+  const fs::path out = fresh_dir("n7");
+  const Result r = run("eval --policy noncoop --agents 2,7 --out " + out.string());
+  CHECK(r.code == 3);
+  CHECK(r.output.find("no test cases for N = 7") != std::string::npos);
+  CHECK(fs::is_empty(out));
+  fs::remove_all(out);
+}
+
+TEST_CASE("a malformed test-case file names file and line, and keeps existing results", "[cli][eval]") {
+  const fs::path out = fresh_dir("bad");
+  const fs::path tc = out / "tc";
+  fs::create_directories(tc);
+  fs::copy_file(kShared / "data/testcases/agents_02.csv", tc / "agents_02.csv");
+  std::ofstream(tc / "agents_03.csv") << "case,agent,start_x,start_y,goal_x,goal_y,pref_speed,radius\n"
+                                      << "0,0,1,2,3,4,1.0,0.5\n0,1,1,2,x,4,1.0,0.5\n";
+  std::ofstream(out / "orca_agents_02.csv") << "previous results\n";
+  const Result r = run("eval --policy orca --agents 2,3 --testcases " + tc.string() + " --out " + out.string());
+  CHECK(r.code == 3);
+  CHECK(r.output.find("agents_03.csv:3:") != std::string::npos);
+  CHECK(r.output.find("goal_x") != std::string::npos);
+  std::ifstream keep(out / "orca_agents_02.csv");
+  std::string line;
+  std::getline(keep, line);
+  CHECK(line == "previous results");
+  fs::remove_all(out);
+}
+
+TEST_CASE("an output path that is not a writable folder is an output error", "[cli][eval]") {
+  const fs::path out = fresh_dir("file");
+  std::ofstream(out / "plain") << "x";
+  const Result r = run("eval --policy orca --agents 2 --out " + (out / "plain").string());
+  CHECK(r.code == 4);
+  CHECK(r.output.find("output folder") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("bad protocol and bad agent lists are usage errors", "[cli][eval]") {
+  CHECK(run("eval --protocol fast --agents 2 --out /tmp").code == 2);
+  CHECK(run("eval --agents 2,x --out /tmp").code == 2);
+  CHECK(run("eval --agents 1 --out /tmp").code == 2);
+}

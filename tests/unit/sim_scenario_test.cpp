@@ -1,0 +1,170 @@
+// Training scenario generators (spec §1.9, D9) and demo formations: invariants and reproducibility.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <map>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "sim/geometry.h"
+#include "sim/scenario.h"
+
+namespace sim = casrl::sim;
+
+namespace {
+
+void check_clearance(const sim::Scenario& sc, double clearance) {
+  for (std::size_t i = 0; i < sc.agents.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      const auto& a = sc.agents[i];
+      const auto& b = sc.agents[j];
+      const double need = a.radius_m + b.radius_m + clearance;
+      REQUIRE(sim::norm2d(a.start_x - b.start_x, a.start_y - b.start_y) >= need - 1e-12);
+      REQUIRE(sim::norm2d(a.goal_x - b.goal_x, a.goal_y - b.goal_y) >= need - 1e-12);
+    }
+  }
+}
+
+}  // namespace
+
+TEST_CASE("training scenarios respect counts, ranges, clearance and the policy mix", "[scenario]") {
+  sim::ScenarioConfig cfg;
+  cfg.max_agents = 10;
+  auto rng = casrl::make_stream(1, {0, 0});
+  std::map<sim::ScenarioKind, int> kinds;
+  std::map<int, int> counts;
+  int learning = 0, total = 0;
+  for (int e = 0; e < 600; ++e) {
+    const sim::Scenario sc = sim::generate_training_scenario(cfg, rng);
+    const int n = static_cast<int>(sc.agents.size());
+    REQUIRE(n >= 2);
+    REQUIRE(n <= 10);
+    ++counts[n];
+    ++kinds[sc.kind];
+    bool any_learning = false;
+    for (std::size_t i = 0; i < sc.agents.size(); ++i) {
+      const auto& a = sc.agents[i];
+      REQUIRE(a.pref_speed_mps >= 0.5);
+      REQUIRE(a.pref_speed_mps <= 2.0);
+      REQUIRE(a.radius_m >= 0.2);
+      REQUIRE(a.radius_m <= 0.8);
+      REQUIRE(a.heading_rad >= -M_PI);
+      REQUIRE(a.heading_rad <= M_PI);
+      REQUIRE(a.learning == (sc.roles[i] == sim::AgentRole::kLearning));
+      any_learning = any_learning || a.learning;
+      learning += a.learning ? 1 : 0;
+      ++total;
+    }
+    REQUIRE(any_learning);
+    check_clearance(sc, cfg.clearance_m);
+  }
+  // Every agent count occurs; the kinds follow 70 / 15 / 15.
+  CHECK(counts.size() == 9);
+  CHECK(kinds[sim::ScenarioKind::kRandom] > 360);
+  CHECK(kinds[sim::ScenarioKind::kSwap] > 50);
+  CHECK(kinds[sim::ScenarioKind::kCircle] > 50);
+  CHECK(static_cast<double>(learning) / total > 0.85);
+}
+
+TEST_CASE("v_pref is the max of two draws (biased toward fast agents)", "[scenario]") {
+  sim::ScenarioConfig cfg;
+  auto rng = casrl::make_stream(2, {});
+  double sum = 0;
+  int n = 0;
+  for (int e = 0; e < 400; ++e) {
+    for (const auto& a : sim::generate_training_scenario(cfg, rng).agents) {
+      sum += a.pref_speed_mps;
+      ++n;
+    }
+  }
+  // E[max of two U(0.5, 2)] = 0.5 + 1.5 * 2/3 = 1.5 (a single draw would give 1.25).
+  CHECK(sum / n == Approx(1.5).margin(0.03));
+}
+
+TEST_CASE("random scenarios: every agent after the first conflicts with an earlier one", "[scenario]") {
+  sim::ScenarioConfig cfg;
+  cfg.family = sim::ScenarioFamily::kRandom;
+  auto rng = casrl::make_stream(3, {});
+  for (int e = 0; e < 100; ++e) {
+    const sim::Scenario sc = sim::generate_training_scenario(cfg, rng);
+    REQUIRE(sc.kind == sim::ScenarioKind::kRandom);
+    for (std::size_t i = 1; i < sc.agents.size(); ++i) {
+      bool conflicts = false;
+      for (std::size_t j = 0; j < i; ++j) {
+        const double c = sc.agents[i].radius_m + sc.agents[j].radius_m + cfg.clearance_m;
+        conflicts = conflicts || !sim::straight_lines_conflict_free(sc.agents[i], sc.agents[j], c);
+      }
+      REQUIRE(conflicts);
+    }
+  }
+}
+
+TEST_CASE("circle and swap goals are antipodal", "[scenario]") {
+  auto rng = casrl::make_stream(4, {});
+  sim::ScenarioConfig cfg;
+  cfg.family = sim::ScenarioFamily::kCircle;
+  for (int e = 0; e < 50; ++e) {
+    for (const auto& a : sim::generate_training_scenario(cfg, rng).agents) {
+      CHECK(a.goal_x == Approx(-a.start_x));
+      CHECK(a.goal_y == Approx(-a.start_y));
+    }
+  }
+  cfg.family = sim::ScenarioFamily::kSwap;
+  for (int e = 0; e < 50; ++e) {
+    const auto sc = sim::generate_training_scenario(cfg, rng);
+    CHECK(sc.agents[0].start_y == 0.0);
+    CHECK(sc.agents[0].goal_x == -sc.agents[0].start_x);
+    CHECK(sc.agents[1].start_x == -sc.agents[0].start_x);
+  }
+}
+
+TEST_CASE("the same stream gives the same scenario; another stream a different one", "[scenario]") {
+  sim::ScenarioConfig cfg;
+  auto a = casrl::make_stream(7, {1, 5});
+  auto b = casrl::make_stream(7, {1, 5});
+  auto c = casrl::make_stream(7, {2, 5});
+  const auto sa = sim::generate_training_scenario(cfg, a);
+  const auto sb = sim::generate_training_scenario(cfg, b);
+  const auto sc = sim::generate_training_scenario(cfg, c);
+  REQUIRE(sa.agents.size() == sb.agents.size());
+  for (std::size_t i = 0; i < sa.agents.size(); ++i) {
+    CHECK(sa.agents[i].start_x == sb.agents[i].start_x);
+    CHECK(sa.agents[i].heading_rad == sb.agents[i].heading_rad);
+  }
+  CHECK(sa.agents[0].start_x != sc.agents[0].start_x);
+}
+
+TEST_CASE("straight-line conflict test", "[scenario]") {
+  sim::AgentSpec a, b;
+  a.start_x = -5;
+  a.goal_x = 5;
+  b.start_x = 5;
+  b.goal_x = -5;
+  CHECK_FALSE(sim::straight_lines_conflict_free(a, b, 1.0));  // head-on
+  b.start_y = b.goal_y = 3;
+  CHECK(sim::straight_lines_conflict_free(a, b, 1.0));  // parallel lanes 3 m apart
+}
+
+TEST_CASE("bad agent range and unknown family are rejected", "[scenario]") {
+  sim::ScenarioConfig cfg;
+  cfg.min_agents = 5;
+  cfg.max_agents = 3;
+  auto rng = casrl::make_stream(1, {});
+  CHECK_THROWS_AS(sim::generate_training_scenario(cfg, rng), casrl::UsageError);
+  CHECK_THROWS_AS(sim::parse_family("spiral"), casrl::UsageError);
+  CHECK(sim::parse_family("swap") == sim::ScenarioFamily::kSwap);
+}
+
+TEST_CASE("demo formations", "[scenario]") {
+  const auto c = sim::demo_circle(16, 8.0);
+  REQUIRE(c.size() == 16);
+  for (const auto& a : c) {
+    CHECK(sim::norm2d(a.start_x, a.start_y) == Approx(8.0));
+    CHECK(a.goal_x == Approx(-a.start_x));
+    CHECK(a.heading_rad == Approx(std::atan2(a.goal_y - a.start_y, a.goal_x - a.start_x)));
+  }
+  const auto p = sim::demo_pair_swaps(3);
+  REQUIRE(p.size() == 6);
+  CHECK(p[0].goal_x == p[1].start_x);
+  CHECK(p[0].start_y == p[1].start_y);
+}

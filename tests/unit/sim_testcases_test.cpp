@@ -1,0 +1,94 @@
+// Loader of the 500-case CSV sets: real files load exactly; malformed files fail naming file and line.
+#include <catch2/catch.hpp>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+#include "sim/testcases.h"
+
+namespace fs = std::filesystem;
+namespace sim = casrl::sim;
+
+namespace {
+
+const fs::path kDir = fs::path(CASRL_SHARED_DIR) / "data" / "testcases";
+
+fs::path write_temp(const std::string& name, const std::string& text) {
+  const fs::path p = fs::temp_directory_path() / ("casrl_tc_" + std::to_string(::getpid()) + "_" + name);
+  std::ofstream(p) << text;
+  return p;
+}
+
+std::string error_of(const fs::path& p) {
+  try {
+    sim::load_test_cases(p);
+  } catch (const casrl::InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const std::string kHeader = "case,agent,start_x,start_y,goal_x,goal_y,pref_speed,radius\n";
+
+}  // namespace
+
+TEST_CASE("the shipped sets load with 500 cases of N agents, values exact", "[testcases]") {
+  for (int n : {2, 3, 4, 5, 6, 8, 10}) {
+    const auto cases = sim::load_test_cases(sim::test_case_path(kDir, n));
+    REQUIRE(cases.size() == 500);
+    for (const auto& c : cases) REQUIRE(c.agents.size() == static_cast<std::size_t>(n));
+  }
+  const auto c2 = sim::load_test_cases(sim::test_case_path(kDir, 2));
+  // First row of agents_02.csv, parsed to the same double.
+  CHECK(c2[0].agents[0].start_x == 0.11249169665567749);
+  CHECK(c2[0].agents[0].pref_speed_mps == 1.119827083640576);
+  CHECK(c2[0].agents[0].radius_m == 0.5747851482961748);
+  // Agents face their goals.
+  const auto& a = c2[0].agents[1];
+  CHECK(a.heading_rad == std::atan2(a.goal_y - a.start_y, a.goal_x - a.start_x));
+}
+
+TEST_CASE("a missing file is reported with its path", "[testcases]") {
+  const std::string e = error_of("/nonexistent/agents_07.csv");
+  CHECK(e.find("/nonexistent/agents_07.csv") != std::string::npos);
+}
+
+TEST_CASE("a bad header is reported on line 1", "[testcases]") {
+  const auto p = write_temp("hdr.csv", "case,agent,x,y\n0,0,1,2\n");
+  const std::string e = error_of(p);
+  CHECK(e.find(p.string() + ":1:") != std::string::npos);
+  CHECK(e.find("bad header") != std::string::npos);
+  fs::remove(p);
+}
+
+TEST_CASE("a wrong column count names the line", "[testcases]") {
+  const auto p = write_temp("cols.csv", kHeader + "0,0,1,2,3,4,1.0,0.5\n0,1,1,2,3,4,1.0\n");
+  const std::string e = error_of(p);
+  CHECK(e.find(p.string() + ":3:") != std::string::npos);
+  CHECK(e.find("expected 8 columns, found 7") != std::string::npos);
+  fs::remove(p);
+}
+
+TEST_CASE("a non-numeric field names the line and column", "[testcases]") {
+  const auto p = write_temp("num.csv", kHeader + "0,0,1,2,3,4,fast,0.5\n");
+  const std::string e = error_of(p);
+  CHECK(e.find(p.string() + ":2:") != std::string::npos);
+  CHECK(e.find("pref_speed") != std::string::npos);
+  CHECK(e.find("fast") != std::string::npos);
+  fs::remove(p);
+}
+
+TEST_CASE("non-finite values, bad radius and out-of-order rows are rejected", "[testcases]") {
+  const auto p1 = write_temp("nan.csv", kHeader + "0,0,nan,2,3,4,1.0,0.5\n");
+  CHECK(error_of(p1).find("not finite") != std::string::npos);
+  const auto p2 = write_temp("rad.csv", kHeader + "0,0,1,2,3,4,1.0,-0.5\n");
+  CHECK(error_of(p2).find("radius") != std::string::npos);
+  const auto p3 = write_temp("order.csv", kHeader + "0,0,1,2,3,4,1.0,0.5\n0,2,1,2,3,4,1.0,0.5\n");
+  CHECK(error_of(p3).find(":3:") != std::string::npos);
+  const auto p4 = write_temp("empty.csv", "");
+  CHECK(error_of(p4).find("empty") != std::string::npos);
+  for (const auto& p : {p1, p2, p3, p4}) fs::remove(p);
+}
