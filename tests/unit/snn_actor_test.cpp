@@ -1,0 +1,211 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+#include "core/rng.h"
+#include "snn/actor.h"
+#include "snn/fast_actor.h"
+#include "snn/ppo.h"
+#include "snn_test_util.h"
+
+using casrl::SplitMix64;
+using casrl::snn::Actor;
+using casrl::snn::ActorConfig;
+using casrl::snn::Batch;
+
+namespace {
+
+ActorConfig small_config() {
+  ActorConfig c;
+  c.emb = 24;
+  c.heads = 3;
+  c.head_dim = 5;
+  c.mlp_hidden = 20;
+  c.atf = 18;
+  c.host_hidden = 6;
+  c.fc2 = 14;
+  c.T = 4;
+  c.gate_bias = 0.5;  // lets the z gate fire so both gate paths are exercised
+  return c;
+}
+
+// Random dL/dlogits.
+std::vector<double> random_dlogits(SplitMix64& rng, int n) {
+  std::vector<double> g(static_cast<std::size_t>(n));
+  for (auto& v : g) v = rng.uniform(-1.0, 1.0);
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("actor parameter names and shapes follow the fixture order", "[snn][actor]") {
+  const auto cfg = casrl::snn::actor_preset("paper");
+  Actor<float> a(cfg);
+  const auto& ps = a.params();
+  REQUIRE(ps.size() == 34);
+  CHECK(ps[0].name == "actor.enc.embed.weight");
+  CHECK(ps[0].shape == std::vector<int>{512, 7});
+  CHECK(ps.at("actor.enc.kv.weight").shape == std::vector<int>{2048, 512});
+  CHECK(ps.at("actor.fc2.weight").shape == std::vector<int>{256, 544});
+  CHECK(ps[ps.size() - 1].name == "actor.out.bias");
+  // Spec §6.5: 5,656,758 registered incl. 11 unused logstd, + 525,312 SpikeMLP.
+  CHECK(ps.count() == 5656758 - 11 + 525312);
+}
+
+TEST_CASE("default init is PyTorch-like and reproducible", "[snn][actor]") {
+  const auto cfg = casrl::snn::actor_preset("cpu");
+  Actor<float> a(cfg), b(cfg);
+  SplitMix64 r1(5), r2(5);
+  a.init(r1);
+  b.init(r2);
+  for (std::size_t i = 0; i < a.params().size(); ++i) CHECK(a.params()[i].value == b.params()[i].value);
+  for (float v : a.params().at("actor.enc.gate1.bg").value) CHECK(v == 2.0F);
+  const float bound = 1.0F / std::sqrt(static_cast<float>(cfg.emb));
+  for (float v : a.params().at("actor.enc.kv.weight").value) REQUIRE(std::abs(v) <= bound);
+  const float hb = 0.5F;  // host layer fan_in 4
+  for (float v : a.params().at("actor.host.bias").value) REQUIRE(std::abs(v) <= hb);
+}
+
+TEST_CASE("actor outputs and gradients do not depend on padding", "[snn][actor]") {
+  const auto cfg = small_config();
+  Actor<double> a(cfg);
+  SplitMix64 rng(11);
+  a.init(rng);
+  auto batch = snn_test::random_batch<double>(rng, 5, 6);
+  batch.lengths = {1, 6, 3, 2, 5};
+  std::vector<double> l1, l2, dh1, do1, dh2, do2;
+  const auto dl = random_dlogits(rng, 5 * cfg.n_actions);
+  a.forward(batch, l1);
+  a.params().zero_grad();
+  a.backward(dl, &dh1, &do1);
+  std::vector<std::vector<double>> g1;
+  for (const auto& p : a.params().all()) g1.push_back(p.grad);
+
+  // Other garbage in the padding and a wider N_max.
+  Batch<double> wide = batch;
+  wide.N_max = 9;
+  wide.other.assign(5 * 9 * 7, 0.0);
+  for (int b = 0; b < 5; ++b) {
+    for (int i = 0; i < 9; ++i) {
+      for (int k = 0; k < 7; ++k) {
+        const auto dst = (static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k);
+        wide.other[dst] = i < batch.lengths[static_cast<std::size_t>(b)]
+                              ? batch.other[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]
+                              : 1e3 * rng.uniform(-1.0, 1.0);
+      }
+    }
+  }
+  a.forward(wide, l2);
+  a.params().zero_grad();
+  a.backward(dl, &dh2, &do2);
+  CHECK(l1 == l2);  // bit for bit: padded positions are never computed
+  CHECK(dh1 == dh2);
+  for (std::size_t i = 0; i < g1.size(); ++i) CHECK(g1[i] == a.params()[i].grad);
+  for (int b = 0; b < 5; ++b) {
+    for (int i = 0; i < 9; ++i) {
+      for (int k = 0; k < 7; ++k) {
+        const double g = do2[(static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)];
+        if (i >= batch.lengths[static_cast<std::size_t>(b)]) {
+          REQUIRE(g == 0.0);
+        } else {
+          REQUIRE(g == do1[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]);
+        }
+      }
+    }
+  }
+  // Non-trivial: some input gradient is nonzero.
+  double s = 0;
+  for (double v : do1) s += std::abs(v);
+  CHECK(s > 0.0);
+}
+
+TEST_CASE("a sample's logits do not depend on the rest of the batch", "[snn][actor]") {
+  const auto cfg = small_config();
+  Actor<double> a(cfg);
+  SplitMix64 rng(12);
+  a.init(rng);
+  const auto batch = snn_test::random_batch<double>(rng, 6, 5);
+  std::vector<double> all;
+  a.forward(batch, all);
+  for (int b = 0; b < 6; ++b) {
+    Batch<double> one;
+    one.B = 1;
+    one.N_max = 5;
+    one.lengths = {batch.lengths[static_cast<std::size_t>(b)]};
+    one.host.assign(batch.host.begin() + b * 4, batch.host.begin() + b * 4 + 4);
+    one.other.assign(batch.other.begin() + b * 35, batch.other.begin() + b * 35 + 35);
+    std::vector<double> l;
+    a.forward(one, l);
+    for (int k = 0; k < cfg.n_actions; ++k) CHECK(l[static_cast<std::size_t>(k)] == Approx(all[static_cast<std::size_t>(b * cfg.n_actions + k)]).margin(1e-12));
+  }
+}
+
+TEST_CASE("freeze_spike_mlp marks only mlp1/mlp2 untrainable and still computes their gradients", "[snn][actor]") {
+  auto cfg = small_config();
+  cfg.freeze_spike_mlp = true;
+  Actor<double> a(cfg);
+  SplitMix64 rng(13);
+  a.init(rng);
+  for (const auto& p : a.params().all()) {
+    const bool mlp = p.name.find(".mlp1.") != std::string::npos || p.name.find(".mlp2.") != std::string::npos;
+    CHECK(p.trainable == !mlp);
+  }
+  const auto batch = snn_test::random_batch<double>(rng, 4, 4);
+  std::vector<double> l;
+  a.forward(batch, l);
+  a.params().zero_grad();
+  a.backward(random_dlogits(rng, 4 * cfg.n_actions));
+  auto before = a.params().at("actor.enc.mlp1.weight").value;
+  casrl::snn::Adam<double> adam(1e-2);
+  std::vector<casrl::snn::ParamSet<double>*> sets{&a.params()};
+  adam.step(sets);
+  CHECK(a.params().at("actor.enc.mlp1.weight").value == before);
+  CHECK(a.params().at("actor.atf.weight").value != Actor<double>(cfg).params().at("actor.atf.weight").value);
+}
+
+TEST_CASE("spike counts cover every layer with consistent slots", "[snn][actor]") {
+  const auto cfg = small_config();
+  Actor<float> a(cfg);
+  SplitMix64 rng(14);
+  a.init(rng);
+  const auto batch = snn_test::random_batch<float>(rng, 3, 4);
+  std::vector<float> l;
+  a.forward(batch, l);
+  const auto counts = a.spike_counts();
+  REQUIRE(counts.size() == 18);
+  const int P = batch.positions();
+  for (const auto& c : counts) {
+    CHECK(c.count >= 0);
+    CHECK(c.count <= c.slots);
+    if (c.layer == "emb") CHECK(c.slots == static_cast<std::int64_t>(cfg.T) * P * cfg.emb);
+    if (c.layer == "att") CHECK(c.rate() == 1.0);  // the attention map is the causal mask
+    if (c.layer == "fc2") CHECK(c.slots == static_cast<std::int64_t>(cfg.T) * 3 * cfg.fc2);
+  }
+}
+
+TEST_CASE("fast path gives the training forward's probabilities", "[snn][actor][fast]") {
+  for (const auto& cfg : {small_config(), casrl::snn::actor_preset("cpu")}) {
+    for (std::uint64_t seed : {21ULL, 22ULL, 23ULL}) {
+      Actor<float> a(cfg);
+      SplitMix64 rng(seed);
+      a.init(rng);
+      casrl::snn::FastActor fast(cfg);
+      fast.load(a.params());
+      for (int rep = 0; rep < 3; ++rep) {
+        const auto batch = snn_test::random_batch<float>(rng, 7, 9);
+        std::vector<float> logits, pf;
+        a.forward(batch, logits);
+        const auto pt = casrl::snn::softmax(logits, cfg.n_actions);
+        fast.probs(batch, pf);
+        REQUIRE(pf.size() == pt.size());
+        for (int b = 0; b < batch.B; ++b) {
+          const float* x = pt.data() + b * cfg.n_actions;
+          const float* y = pf.data() + b * cfg.n_actions;
+          CHECK(casrl::snn::argmax(x, cfg.n_actions) == casrl::snn::argmax(y, cfg.n_actions));
+          for (int k = 0; k < cfg.n_actions; ++k) REQUIRE(std::abs(x[k] - y[k]) <= 1e-6F);
+        }
+      }
+    }
+  }
+}

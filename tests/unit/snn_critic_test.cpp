@@ -1,0 +1,123 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "core/rng.h"
+#include "snn/critic.h"
+#include "snn_test_util.h"
+
+using casrl::SplitMix64;
+using casrl::snn::Critic;
+using casrl::snn::CriticConfig;
+
+namespace {
+
+CriticConfig small_config() {
+  CriticConfig c;
+  c.emb = 12;
+  c.heads = 2;
+  c.head_dim = 4;
+  c.mlp_hidden = 10;
+  c.fc1 = 9;
+  c.fc2 = 7;
+  c.gate_bias = 0.3;
+  return c;
+}
+
+double loss(Critic<double>& c, const casrl::snn::Batch<double>& b, const std::vector<double>& w) {
+  std::vector<double> v;
+  c.forward(b, v);
+  double s = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) s += w[i] * v[i];
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("critic parameter count matches the paper preset", "[snn][critic]") {
+  Critic<float> c(casrl::snn::critic_preset("paper"));
+  // Spec §6.6: GTrMeanCritic has 5,943,820 parameters including one unused 11-entry logstd.
+  CHECK(c.params().count() == 5943820 - 11);
+}
+
+TEST_CASE("critic gradients match central finite differences", "[snn][critic]") {
+  const auto cfg = small_config();
+  Critic<double> c(cfg);
+  SplitMix64 rng(31);
+  c.init(rng);
+  // Move LayerNorm away from identity so its gradients are generic.
+  for (auto& p : c.params().all()) {
+    if (p.name.find(".ln") != std::string::npos) {
+      for (auto& v : p.value) v += rng.uniform(-0.2, 0.2);
+    }
+  }
+  auto batch = snn_test::random_batch<double>(rng, 4, 5);
+  std::vector<double> w = {0.7, -1.3, 0.4, 1.1};
+  std::vector<double> v, dh, dob;
+  c.forward(batch, v);
+  c.params().zero_grad();
+  c.backward(w, &dh, &dob);
+  const double h = 1e-6;
+  int checked = 0;
+  for (auto& p : c.params().all()) {
+    // A few entries of every tensor.
+    for (std::size_t k = 0; k < p.size(); k += 1 + p.size() / 5) {
+      const double orig = p.value[k];
+      p.value[k] = orig + h;
+      const double lp = loss(c, batch, w);
+      p.value[k] = orig - h;
+      const double lm = loss(c, batch, w);
+      p.value[k] = orig;
+      const double fd = (lp - lm) / (2 * h);
+      INFO(p.name << "[" << k << "] analytic " << p.grad[k] << " fd " << fd);
+      CHECK(p.grad[k] == Approx(fd).margin(1e-7).epsilon(1e-5));
+      ++checked;
+    }
+  }
+  CHECK(checked > 100);
+  for (std::size_t k = 0; k < batch.other.size(); k += 3) {
+    const int b = static_cast<int>(k / (5 * 7)), i = static_cast<int>((k / 7) % 5);
+    const double orig = batch.other[k];
+    batch.other[k] = orig + h;
+    const double lp = loss(c, batch, w);
+    batch.other[k] = orig - h;
+    const double lm = loss(c, batch, w);
+    batch.other[k] = orig;
+    const double fd = (lp - lm) / (2 * h);
+    if (i >= batch.lengths[static_cast<std::size_t>(b)]) {
+      CHECK(dob[k] == 0.0);
+      CHECK(fd == 0.0);
+    } else {
+      CHECK(dob[k] == Approx(fd).margin(1e-7).epsilon(1e-5));
+    }
+  }
+  for (std::size_t k = 0; k < batch.host.size(); ++k) {
+    const double orig = batch.host[k];
+    batch.host[k] = orig + h;
+    const double lp = loss(c, batch, w);
+    batch.host[k] = orig - h;
+    const double lm = loss(c, batch, w);
+    batch.host[k] = orig;
+    CHECK(dh[k] == Approx((lp - lm) / (2 * h)).margin(1e-7).epsilon(1e-5));
+  }
+}
+
+TEST_CASE("critic value does not depend on padding; empty samples pool to zero", "[snn][critic]") {
+  const auto cfg = small_config();
+  Critic<float> c(cfg);
+  SplitMix64 rng(32);
+  c.init(rng);
+  auto batch = snn_test::random_batch<float>(rng, 3, 4);
+  std::vector<float> v1, v2;
+  c.forward(batch, v1);
+  for (int b = 0; b < 3; ++b) {
+    for (int i = batch.lengths[static_cast<std::size_t>(b)]; i < 4; ++i) {
+      for (int k = 0; k < 7; ++k) batch.other[static_cast<std::size_t>((b * 4 + i) * 7 + k)] = 99.0F;
+    }
+  }
+  c.forward(batch, v2);
+  CHECK(v1 == v2);
+  batch.lengths[0] = 0;
+  c.forward(batch, v2);
+  CHECK(std::isfinite(v2[0]));
+}
