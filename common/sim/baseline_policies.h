@@ -2,6 +2,7 @@
 // Scripted policies of spec §1.8.
 #include <memory>
 
+#include "orca/orca.h"
 #include "sim/policy.h"
 
 namespace casrl::sim {
@@ -28,6 +29,9 @@ struct OrcaPolicyConfig {
   double time_horizon_s = 5.0;
   double radius_inflation = 1.05;
   double max_turn_rad = 0.5235987755982988;  // pi/6
+  // Solver arithmetic. float32 repeats RVO2's float computation (bit-exact on the RVO2 fixture) and
+  // agrees better with the published per-case ORCA results; float64 is kept for comparison.
+  orca::Precision precision = orca::Precision::kFloat32;
 };
 std::unique_ptr<Policy> make_orca_policy(const OrcaPolicyConfig& cfg = {});
 

@@ -46,6 +46,7 @@ class OrcaPolicy final : public Policy {
     orca::Params p;
     p.time_horizon_s = cfg_.time_horizon_s;
     p.time_step_s = static_cast<double>(dt_f);
+    p.precision = cfg_.precision;
     orca::compute_velocities(agents_, p, new_v_, ws_);
     const double inv_dt = 1.0 / world.config().dt_s;
     for (std::size_t k = 0; k < ids.size(); ++k) {

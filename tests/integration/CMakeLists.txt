@@ -1,3 +1,4 @@
 # Tests that run whole commands or many episodes; selected with `ctest -L integration`.
 casrl_add_test(cli_eval_test SOURCES cli_eval_test.cpp LABELS integration)
 add_dependencies(cli_eval_test casrl_cli)
+casrl_add_test(eval_table1_test SOURCES eval_table1_test.cpp LIBS casrl::eval LABELS integration)

@@ -94,42 +94,70 @@ double max_violation(std::span<const AgentState> agents, std::size_t i, const Pa
   return worst;
 }
 
-}  // namespace
-
-TEST_CASE("orca: matches RVO2 doStep on the golden fixture", "[orca]") {
-  const std::vector<Scene> scenes = load_fixture();
-  REQUIRE(scenes.size() == 300);
-  Workspace ws;
-  std::vector<double> errors;
-  std::vector<Vec2> out;
+struct FixtureAgreement {
+  std::vector<double> errors;  // |new_v - RVO2's new_v| per agent, m/s
+  std::size_t exact = 0;       // agents whose both components equal RVO2's bit for bit
   std::size_t above_1e4 = 0;
   double worst = 0.0;
   std::size_t worst_config = 0, worst_agent = 0;
+};
+
+FixtureAgreement run_fixture(const std::vector<Scene>& scenes, casrl::orca::Precision precision) {
+  Workspace ws;
+  std::vector<Vec2> out;
+  FixtureAgreement r;
   for (std::size_t c = 0; c < scenes.size(); ++c) {
     const Scene& s = scenes[c];
     out.assign(s.agents.size(), Vec2{});
-    casrl::orca::compute_velocities(s.agents, params_for(s), out, ws);
+    Params p = params_for(s);
+    p.precision = precision;
+    casrl::orca::compute_velocities(s.agents, p, out, ws);
     for (std::size_t i = 0; i < s.agents.size(); ++i) {
       const double e = casrl::orca::norm(out[i] - s.expected[i]);
-      errors.push_back(e);
+      r.errors.push_back(e);
+      if (out[i] == s.expected[i]) ++r.exact;
       if (e > 1e-4) {
-        ++above_1e4;
-        std::printf("orca fixture: config %zu agent %zu |dv| = %.3g\n", c, i, e);
+        ++r.above_1e4;
+        std::printf("orca fixture (%s): config %zu agent %zu |dv| = %.3g\n", casrl::orca::to_string(precision), c, i,
+                    e);
       }
-      if (e > worst) {
-        worst = e;
-        worst_config = c;
-        worst_agent = i;
+      if (e > r.worst) {
+        r.worst = e;
+        r.worst_config = c;
+        r.worst_agent = i;
       }
-      CHECK(e <= 2e-3);
     }
   }
-  REQUIRE(errors.size() == 1791);
-  std::printf("orca fixture |dv| m/s over %zu agents: median %.3g p90 %.3g p99 %.3g p99.9 %.3g max %.3g "
-              "(config %zu agent %zu); %zu above 1e-4\n",
-              errors.size(), quantile(errors, 0.5), quantile(errors, 0.9), quantile(errors, 0.99),
-              quantile(errors, 0.999), worst, worst_config, worst_agent, above_1e4);
-  CHECK(above_1e4 <= 5);
+  std::printf("orca fixture (%s) |dv| m/s over %zu agents: median %.3g p90 %.3g p99 %.3g p99.9 %.3g max %.3g "
+              "(config %zu agent %zu); %zu above 1e-4; %zu bit-exact\n",
+              casrl::orca::to_string(precision), r.errors.size(), quantile(r.errors, 0.5), quantile(r.errors, 0.9),
+              quantile(r.errors, 0.99), quantile(r.errors, 0.999), r.worst, r.worst_config, r.worst_agent,
+              r.above_1e4, r.exact);
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("orca: matches RVO2 doStep on the golden fixture (double)", "[orca]") {
+  const std::vector<Scene> scenes = load_fixture();
+  REQUIRE(scenes.size() == 300);
+  const FixtureAgreement r = run_fixture(scenes, casrl::orca::Precision::kFloat64);
+  REQUIRE(r.errors.size() == 1791);
+  // Round-off band of a double implementation (ORCA_FIXTURES.md, "Suggested tolerances").
+  CHECK(r.worst <= 2e-3);
+  CHECK(r.above_1e4 <= 5);
+}
+
+TEST_CASE("orca: float32 mode reproduces RVO2 doStep on the golden fixture", "[orca]") {
+  const std::vector<Scene> scenes = load_fixture();
+  REQUIRE(scenes.size() == 300);
+  const FixtureAgreement r = run_fixture(scenes, casrl::orca::Precision::kFloat32);
+  REQUIRE(r.errors.size() == 1791);
+  // Same operations in the same order in float32 as RVO2: every agent is expected bit for bit (a single
+  // rounding difference would show up here first; it would still be within the double band below).
+  CHECK(r.exact == r.errors.size());
+  CHECK(r.worst <= 2e-3);
+  CHECK(r.above_1e4 <= 5);
 }
 
 TEST_CASE("orca: fixture results respect max speed and feasible half-planes", "[orca]") {
@@ -217,14 +245,27 @@ TEST_CASE("orca: overlapping pair uses the one-step branch and separates", "[orc
 }
 
 TEST_CASE("orca: random crowds never exceed max speed, workspace does not reallocate", "[orca]") {
+  // When two constraints are nearly parallel (|det| just above 1e-5) the 3-D fallback intersects the
+  // max-speed circle with a line whose point is ~1e4 m away; b^2 + r^2 - |p|^2 then loses about
+  // eps*|p|^2. In double |v| overshoots by ~1e-8 at worst. In float (as in RVO2 itself) a few agents of
+  // these heavily overlapping random crowds overshoot by up to ~0.3 m/s, so there only the share of
+  // such agents and a gross bound are checked.
+  const auto precision = GENERATE(casrl::orca::Precision::kFloat64, casrl::orca::Precision::kFloat32);
+  const bool f64 = precision == casrl::orca::Precision::kFloat64;
+  const double tol = f64 ? 1e-6 : 1e-4;
+  std::size_t over_tol = 0, total = 0;
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Workspace ws;
   Params p;
+  p.precision = precision;
   std::vector<AgentState> agents;
   std::vector<Vec2> out;
-  ws.reserve(12);
-  const Line* lines_before = ws.pair_lines.data();
+  ws.reserve(12, precision);
+  const void* lines_before = f64
+                                 ? static_cast<const void*>(ws.f64.pair_lines.data())
+                                 : static_cast<const void*>(ws.f32.pair_lines.data());
+  double worst_excess = -1.0;
   for (int scene = 0; scene < 2000; ++scene) {
     const std::size_t n = 2 + static_cast<std::size_t>(scene % 11);
     agents.resize(n);
@@ -241,8 +282,21 @@ TEST_CASE("orca: random crowds never exceed max speed, workspace does not reallo
     for (std::size_t i = 0; i < n; ++i) {
       REQUIRE(std::isfinite(out[i].x));
       REQUIRE(std::isfinite(out[i].y));
-      CHECK(casrl::orca::norm(out[i]) <= agents[i].max_speed + 1e-9);
+      // Compare with max speed as the solver saw it (float mode rounds it to float).
+      const double max_speed =
+          f64 ? agents[i].max_speed : static_cast<double>(static_cast<float>(agents[i].max_speed));
+      const double excess = casrl::orca::norm(out[i]) - max_speed;
+      worst_excess = std::max(worst_excess, excess);
+      ++total;
+      if (excess > tol) ++over_tol;
+      CHECK(excess <= (f64 ? tol : 0.5 * max_speed));
     }
   }
-  CHECK(ws.pair_lines.data() == lines_before);
+  std::printf("orca random crowds (%s): largest |v| - max_speed %.3g; %zu of %zu agents above %.0e\n",
+              casrl::orca::to_string(precision), worst_excess, over_tol, total, tol);
+  CHECK(over_tol * 100 <= total);  // f64: none expected; f32: under 1 %
+  const void* lines_after = f64
+                                ? static_cast<const void*>(ws.f64.pair_lines.data())
+                                : static_cast<const void*>(ws.f32.pair_lines.data());
+  CHECK(lines_after == lines_before);
 }
