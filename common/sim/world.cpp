@@ -54,6 +54,13 @@ void World::reset(std::span<const AgentSpec> specs) {
   game_over_ = false;
 }
 
+void World::restore(std::vector<Agent> agents, std::int64_t steps, bool game_over) {
+  agents_ = std::move(agents);
+  rewards_.assign(agents_.size(), 0.0);
+  steps_ = steps;
+  game_over_ = game_over;
+}
+
 void World::move_agent(Agent& a, const Action& act) {
   // Every action is rounded to float32 before the move (spec 1.11.1).
   const double speed = to_f32(act.speed_mps);

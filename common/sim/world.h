@@ -82,6 +82,9 @@ class World {
   bool game_over() const { return game_over_; }
   std::int64_t steps() const { return steps_; }
 
+  // Restores a state saved from agents()/steps()/game_over() (checkpoints of in-progress episodes).
+  void restore(std::vector<Agent> agents, std::int64_t steps, bool game_over);
+
  private:
   void move_agent(Agent& a, const Action& act);
   void compute_rewards(double omega_g);
