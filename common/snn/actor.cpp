@@ -93,13 +93,22 @@ void gate_forward(const ParamSet<S>& ps, const GateIdx& g, const Mat<S>& xall, c
 }
 
 // Backward of the spiking gate over all cached columns. gx, gy are overwritten.
+// Temporaries of gate_backward, kept between calls (no large allocations per step).
+template <class S>
+struct GateScratch {
+  Mat<S> gz, ghp, grx, grp;
+};
+
 template <class S>
 void gate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Mat<S>& y, const GateCache<S>& c,
-                   const Mat<S>& go, Mat<S>& gx, Mat<S>& gy) {
+                   const Mat<S>& go, Mat<S>& gx, Mat<S>& gy, GateScratch<S>& sc) {
   using detail::gW;
   using detail::W;
   const Eigen::Index E = x.rows(), n = x.cols();
-  Mat<S> gz(E, n), ghp(E, n);
+  Mat<S>& gz = sc.gz;
+  Mat<S>& ghp = sc.ghp;
+  gz.resize(E, n);
+  ghp.resize(E, n);
   gx.resize(E, n);
   for (Eigen::Index j = 0; j < n; ++j) {
     for (Eigen::Index i = 0; i < E; ++i) {
@@ -112,8 +121,10 @@ void gate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Mat
   gW(ps, g.Wg).noalias() += ghp * y.transpose();
   gW(ps, g.Ug).noalias() += ghp * c.rx.transpose();
   gy.noalias() = W(ps, g.Wg).transpose() * ghp;
-  Mat<S> grx = W(ps, g.Ug).transpose() * ghp;
-  Mat<S> grp(E, n);
+  Mat<S>& grx = sc.grx;
+  grx.noalias() = W(ps, g.Ug).transpose() * ghp;
+  Mat<S>& grp = sc.grp;
+  grp.resize(E, n);
   for (Eigen::Index j = 0; j < n; ++j) {
     for (Eigen::Index i = 0; i < E; ++i) {
       grp(i, j) = grx(i, j) * x(i, j) * detail::surrogate(Spike::G, c.r_pre(i, j));
@@ -156,6 +167,10 @@ struct Actor<S>::Cache {
   GateCache<S> gc1, gc2;
   Mat<S> sum_o2, atf_cur, atf_v, atf_s, h_v, h_s, f_in, f_v, f_s, out_v;  // [F x T*B]
   bool valid = false;
+  // Forward and backward scratch, reused between calls.
+  Mat<S> cur_kv, cur_q, cur_e, cur_m, cur_a, cur_f, gout, g, gfin, gh, ga, gch, gH, gsum, go2, go1, gm, gm1, ges, ga1, gu, gkv, gq, gce, gX;
+  std::vector<S> gatt;
+  GateScratch<S> gs;
 };
 
 std::vector<std::string> actor_param_names(const ActorConfig& cfg) {
@@ -251,7 +266,13 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   for (Mat<S>* m : {&c.f_v, &c.f_s}) m->resize(F, TB);
   c.out_v.resize(K, TB);
 
-  Mat<S> cur;  // input current of the layer being stepped
+  // Input currents of one step, one buffer per shape so that nothing is reallocated.
+  c.cur_kv.resize(2 * I, P);
+  c.cur_q.resize(I, P);
+  c.cur_e.resize(E, P);
+  c.cur_m.resize(M, P);
+  c.cur_a.resize(A, B);
+  c.cur_f.resize(F, B);
   const S scale = S(1) / std::sqrt(static_cast<S>(Dh));
   const S one = S(1), half = S(0.5);
   // Steps a reset neuron whose caches are [rows x T*cols] at step t given the current `cur` [rows x cols].
@@ -266,12 +287,10 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
     const Eigen::Index c0 = static_cast<Eigen::Index>(t) * P;
     step(Spike::R, one, c.e_v, c.e_s, c.ce, t, P);
     const auto es = c.e_s.middleCols(c0, P);
-    cur.resize(2 * I, P);
-    detail::linear(ps_, c.kv, es, cur);
-    step(Spike::S, one, c.kv_v, c.kv_s, cur, t, P);
-    cur.resize(I, P);
-    detail::linear(ps_, c.q, es, cur);
-    step(Spike::S, one, c.q_v, c.q_s, cur, t, P);
+    detail::linear(ps_, c.kv, es, c.cur_kv);
+    step(Spike::S, one, c.kv_v, c.kv_s, c.cur_kv, t, P);
+    detail::linear(ps_, c.q, es, c.cur_q);
+    step(Spike::S, one, c.q_v, c.q_s, c.cur_q, t, P);
 
     // Causal spiking self-attention: one IF-sigmoid neuron per (head, i, j <= i); u[i] = mean over j <= i.
     S* av = c.att_v.data() + static_cast<std::size_t>(t) * c.natt;
@@ -297,16 +316,13 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
         }
       }
     }
-    cur.resize(E, P);
-    detail::linear(ps_, c.proj, c.u.middleCols(c0, P), cur);
-    step(Spike::R, one, c.a1_v, c.a1_s, cur, t, P);
+    detail::linear(ps_, c.proj, c.u.middleCols(c0, P), c.cur_e);
+    step(Spike::R, one, c.a1_v, c.a1_s, c.cur_e, t, P);
     gate_forward(ps_, c.g1, c.e_s, c.a1_s, c.gc1, c0, P);
-    cur.resize(M, P);
-    detail::linear(ps_, c.mlp1, c.gc1.o.middleCols(c0, P), cur);
-    step(Spike::R, one, c.m1_v, c.m1_s, cur, t, P);
-    cur.resize(E, P);
-    detail::linear(ps_, c.mlp2, c.m1_s.middleCols(c0, P), cur);
-    step(Spike::R, one, c.m2_v, c.m2_s, cur, t, P);
+    detail::linear(ps_, c.mlp1, c.gc1.o.middleCols(c0, P), c.cur_m);
+    step(Spike::R, one, c.m1_v, c.m1_s, c.cur_m, t, P);
+    detail::linear(ps_, c.mlp2, c.m1_s.middleCols(c0, P), c.cur_e);
+    step(Spike::R, one, c.m2_v, c.m2_s, c.cur_e, t, P);
     gate_forward(ps_, c.g2, c.gc1.o, c.m2_s, c.gc2, c0, P);
 
     // ATF: sum of the valid agents' currents, the bias counted n times.
@@ -319,14 +335,13 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
     ac.noalias() = detail::W(ps_, c.atf) * c.sum_o2.middleCols(b0, B);
     const auto batf = detail::bvec(ps_, c.atf.b, A);
     for (int b = 0; b < B; ++b) ac.col(b) += static_cast<S>(c.len[static_cast<std::size_t>(b)]) * batf;
-    cur = ac;
-    step(Spike::R, half, c.atf_v, c.atf_s, cur, t, B);
+    c.cur_a = ac;
+    step(Spike::R, half, c.atf_v, c.atf_s, c.cur_a, t, B);
     step(Spike::R, half, c.h_v, c.h_s, c.ch, t, B);
     c.f_in.middleCols(b0, B).topRows(O) = c.h_s.middleCols(b0, B);
     c.f_in.middleCols(b0, B).bottomRows(A) = c.atf_s.middleCols(b0, B);
-    cur.resize(F, B);
-    detail::linear(ps_, c.fc2, c.f_in.middleCols(b0, B), cur);
-    step(Spike::R, half, c.f_v, c.f_s, cur, t, B);
+    detail::linear(ps_, c.fc2, c.f_in.middleCols(b0, B), c.cur_f);
+    step(Spike::R, half, c.f_v, c.f_s, c.cur_f, t, B);
     auto ov = c.out_v.middleCols(b0, B);
     detail::linear(ps_, c.out, c.f_s.middleCols(b0, B), ov);
     if (t > 0) ov += half * c.out_v.middleCols(b0 - B, B);
@@ -353,26 +368,33 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   const S one = S(1), half = S(0.5);
 
   // Output layer: out_v_t = 0.5 out_v_{t-1} + I_t, so dL/dI_t = 0.5^(T-1-t) dL/dlogits.
-  Mat<S> gout(K, TB);
+  Mat<S>& gout = c.gout;
+  gout.resize(K, TB);
   for (int b = 0; b < B; ++b) {
     for (int k = 0; k < K; ++k) gout(k, static_cast<Eigen::Index>(T - 1) * B + b) = dlogits[static_cast<std::size_t>(b) * static_cast<std::size_t>(K) + static_cast<std::size_t>(k)];
   }
   for (int t = T - 2; t >= 0; --t) gout.middleCols(static_cast<Eigen::Index>(t) * B, B) = half * gout.middleCols(static_cast<Eigen::Index>(t + 1) * B, B);
   detail::linear_grad_params(ps_, c.out, c.f_s, gout);
-  Mat<S> g = W(ps_, c.out).transpose() * gout;  // dL/d f_s
+  Mat<S>& g = c.g;
+  g.noalias() = W(ps_, c.out).transpose() * gout;  // dL/d f_s
   detail::neuron_backward(Spike::R, half, T, c.f_v, c.f_s, g);
   detail::linear_grad_params(ps_, c.fc2, c.f_in, g);
-  Mat<S> gfin = W(ps_, c.fc2).transpose() * g;
-  Mat<S> gh = gfin.topRows(O);
-  Mat<S> ga = gfin.bottomRows(cfg_.atf);
+  Mat<S>& gfin = c.gfin;
+  gfin.noalias() = W(ps_, c.fc2).transpose() * g;
+  Mat<S>& gh = c.gh;
+  gh = gfin.topRows(O);
+  Mat<S>& ga = c.ga;
+  ga = gfin.bottomRows(cfg_.atf);
 
   // Host layer: constant current, so the current gradient is the sum over steps.
   detail::neuron_backward(Spike::R, half, T, c.h_v, c.h_s, gh);
-  Mat<S> gch = Mat<S>::Zero(O, B);
+  Mat<S>& gch = c.gch;
+  gch.setZero(O, B);
   for (int t = 0; t < T; ++t) gch += gh.middleCols(static_cast<Eigen::Index>(t) * B, B);
   detail::linear_grad_params(ps_, c.host, c.Hst, gch);
   if (dhost != nullptr) {
-    const Mat<S> gH = W(ps_, c.host).transpose() * gch;
+    Mat<S>& gH = c.gH;
+    gH.noalias() = W(ps_, c.host).transpose() * gch;
     dhost->assign(static_cast<std::size_t>(B) * kHostDim, S(0));
     for (int b = 0; b < B; ++b) {
       for (int k = 0; k < kHostDim; ++k) (*dhost)[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)] = gH(k, b);
@@ -388,8 +410,10 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
       for (int b = 0; b < B; ++b) gb += static_cast<S>(c.len[static_cast<std::size_t>(b)]) * ga.col(static_cast<Eigen::Index>(t) * B + b);
     }
   }
-  const Mat<S> gsum = W(ps_, c.atf).transpose() * ga;  // [E x T*B]
-  Mat<S> go2(E, static_cast<Eigen::Index>(T) * P);
+  Mat<S>& gsum = c.gsum;
+  gsum.noalias() = W(ps_, c.atf).transpose() * ga;  // [E x T*B]
+  Mat<S>& go2 = c.go2;
+  go2.resize(E, static_cast<Eigen::Index>(T) * P);
   for (int t = 0; t < T; ++t) {
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
@@ -399,24 +423,31 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   }
 
   // Gate 2 (x = o1, y = m2 spikes), SpikeMLP, gate 1 (x = embedding spikes, y = a1 spikes).
-  Mat<S> go1, gm;
-  gate_backward(ps_, c.g2, c.gc1.o, c.m2_s, c.gc2, go2, go1, gm);
+  Mat<S>& go1 = c.go1;
+  Mat<S>& gm = c.gm;
+  gate_backward(ps_, c.g2, c.gc1.o, c.m2_s, c.gc2, go2, go1, gm, c.gs);
   detail::neuron_backward(Spike::R, one, T, c.m2_v, c.m2_s, gm);
   detail::linear_grad_params(ps_, c.mlp2, c.m1_s, gm);
-  Mat<S> gm1 = W(ps_, c.mlp2).transpose() * gm;
+  Mat<S>& gm1 = c.gm1;
+  gm1.noalias() = W(ps_, c.mlp2).transpose() * gm;
   detail::neuron_backward(Spike::R, one, T, c.m1_v, c.m1_s, gm1);
   detail::linear_grad_params(ps_, c.mlp1, c.gc1.o, gm1);
   go1.noalias() += W(ps_, c.mlp1).transpose() * gm1;
-  Mat<S> ges, ga1;
-  gate_backward(ps_, c.g1, c.e_s, c.a1_s, c.gc1, go1, ges, ga1);
+  Mat<S>& ges = c.ges;
+  Mat<S>& ga1 = c.ga1;
+  gate_backward(ps_, c.g1, c.e_s, c.a1_s, c.gc1, go1, ges, ga1, c.gs);
   detail::neuron_backward(Spike::R, one, T, c.a1_v, c.a1_s, ga1);
   detail::linear_grad_params(ps_, c.proj, c.u, ga1);
-  const Mat<S> gu = W(ps_, c.proj).transpose() * ga1;  // [I x T*P]
+  Mat<S>& gu = c.gu;
+  gu.noalias() = W(ps_, c.proj).transpose() * ga1;  // [I x T*P]
 
   // Attention: dL/d att_s and dL/dV, then BPTT of the attention-map neurons, then dL/dQ, dL/dK.
-  Mat<S> gkv = Mat<S>::Zero(2 * I, static_cast<Eigen::Index>(T) * P);
-  Mat<S> gq = Mat<S>::Zero(I, static_cast<Eigen::Index>(T) * P);
-  std::vector<S> gatt(static_cast<std::size_t>(T) * c.natt, S(0));
+  Mat<S>& gkv = c.gkv;
+  gkv.setZero(2 * I, static_cast<Eigen::Index>(T) * P);
+  Mat<S>& gq = c.gq;
+  gq.setZero(I, static_cast<Eigen::Index>(T) * P);
+  std::vector<S>& gatt = c.gatt;
+  gatt.assign(static_cast<std::size_t>(T) * c.natt, S(0));
   const S scale = S(1) / std::sqrt(static_cast<S>(Dh));
   auto att_index = [&](int b, int h, int n, int i, int j) {
     return c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * (static_cast<std::size_t>(n) * static_cast<std::size_t>(n + 1) / 2) +
@@ -468,11 +499,13 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
 
   // Embedding neurons: constant current.
   detail::neuron_backward(Spike::R, one, T, c.e_v, c.e_s, ges);
-  Mat<S> gce = Mat<S>::Zero(E, P);
+  Mat<S>& gce = c.gce;
+  gce.setZero(E, P);
   for (int t = 0; t < T; ++t) gce += ges.middleCols(static_cast<Eigen::Index>(t) * P, P);
   detail::linear_grad_params(ps_, c.embed, c.X, gce);
   if (dother != nullptr) {
-    const Mat<S> gX = W(ps_, c.embed).transpose() * gce;
+    Mat<S>& gX = c.gX;
+    gX.noalias() = W(ps_, c.embed).transpose() * gce;
     dother->assign(static_cast<std::size_t>(B) * static_cast<std::size_t>(c.N_max) * kOtherDim, S(0));
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {

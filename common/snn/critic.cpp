@@ -130,19 +130,28 @@ void dgate_forward(const ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, con
 }
 
 template <class S>
+struct DGateScratch {
+  Mat<S> gz, ghp, grx, grp;
+};
+
+template <class S>
 void dgate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Mat<S>& y, const DGateCache<S>& c,
-                    const Mat<S>& go, Mat<S>& gx, Mat<S>& gy) {
+                    const Mat<S>& go, Mat<S>& gx, Mat<S>& gy, DGateScratch<S>& sc) {
   using detail::gW;
   using detail::W;
   const Eigen::Index E = x.rows();
-  const Mat<S> gz = (go.array() * (c.h.array() - x.array()) * c.z.array() * (S(1) - c.z.array())).matrix();
-  const Mat<S> ghp = (go.array() * c.z.array() * (S(1) - c.h.array().square())).matrix();
+  Mat<S>& gz = sc.gz;
+  Mat<S>& ghp = sc.ghp;
+  gz = (go.array() * (c.h.array() - x.array()) * c.z.array() * (S(1) - c.z.array())).matrix();
+  ghp = (go.array() * c.z.array() * (S(1) - c.h.array().square())).matrix();
   gx = (go.array() * (S(1) - c.z.array())).matrix();
   gW(ps, g.Wg).noalias() += ghp * y.transpose();
   gW(ps, g.Ug).noalias() += ghp * c.rx.transpose();
   gy.noalias() = W(ps, g.Wg).transpose() * ghp;
-  const Mat<S> grx = W(ps, g.Ug).transpose() * ghp;
-  const Mat<S> grp = (grx.array() * x.array() * c.r.array() * (S(1) - c.r.array())).matrix();
+  Mat<S>& grx = sc.grx;
+  grx.noalias() = W(ps, g.Ug).transpose() * ghp;
+  Mat<S>& grp = sc.grp;
+  grp = (grx.array() * x.array() * c.r.array() * (S(1) - c.r.array())).matrix();
   gx.array() += grx.array() * c.r.array();
   gW(ps, g.Wz).noalias() += gz * y.transpose();
   gW(ps, g.Uz).noalias() += gz * x.transpose();
@@ -156,8 +165,8 @@ void dgate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Ma
 }
 
 template <class S>
-Mat<S> relu(const Mat<S>& m) {
-  return m.cwiseMax(S(0));
+void relu(Mat<S>& m) {
+  m = m.cwiseMax(S(0));
 }
 // Gradient through y = ReLU(.) given y (ReLU'(0) = 0).
 template <class S>
@@ -181,6 +190,9 @@ struct Critic<S>::Cache {
   DGateCache<S> gc1, gc2;
   std::vector<S> prob;  // softmax weights per (sample, head, i, j <= i)
   bool valid = false;
+  // Backward scratch, reused between calls.
+  Mat<S> gv, gfc2, gcat, gfc1, gpool, go2, go1, gm, gm1, gl2, tmp, ge, ga1, gu, gkv, gq, gx1, gX;
+  DGateScratch<S> gs;
 };
 
 template <class S>
@@ -243,7 +255,7 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
 
   c.e.resize(E, P);
   detail::linear(ps_, c.embed, c.X, c.e);
-  c.e = relu(c.e);
+  relu(c.e);
   ln_forward(ps_, c.ln1, eps, c.e, c.lc1, c.x1);
   c.kv_o.resize(2 * I, P);
   detail::linear(ps_, c.kv, c.x1, c.kv_o);
@@ -282,15 +294,15 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   }
   c.a1.resize(E, P);
   detail::linear(ps_, c.proj, c.u, c.a1);
-  c.a1 = relu(c.a1);
+  relu(c.a1);
   dgate_forward(ps_, c.g1, c.e, c.a1, c.gc1);
   ln_forward(ps_, c.ln2, eps, c.gc1.o, c.lc2, c.l2);
   c.m1.resize(cfg_.mlp_hidden, P);
   detail::linear(ps_, c.mlp1, c.l2, c.m1);
-  c.m1 = relu(c.m1);
+  relu(c.m1);
   c.m.resize(E, P);
   detail::linear(ps_, c.mlp2, c.m1, c.m);
-  c.m = relu(c.m);
+  relu(c.m);
   dgate_forward(ps_, c.g2, c.gc1.o, c.m, c.gc2);
 
   c.pooled.setZero(E, B);
@@ -300,13 +312,13 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   }
   c.v1.resize(cfg_.fc1, B);
   detail::linear(ps_, c.fc1, c.pooled, c.v1);
-  c.v1 = relu(c.v1);
+  relu(c.v1);
   c.cat.resize(kHostDim + cfg_.fc1, B);
   c.cat.topRows(kHostDim) = c.Hst;
   c.cat.bottomRows(cfg_.fc1) = c.v1;
   c.v2.resize(cfg_.fc2, B);
   detail::linear(ps_, c.fc2, c.cat, c.v2);
-  c.v2 = relu(c.v2);
+  relu(c.v2);
   Mat<S> v(1, B);
   detail::linear(ps_, c.out, c.v2, v);
   value.resize(static_cast<std::size_t>(B));
@@ -322,42 +334,56 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
   const int B = c.B, P = c.P;
   if (dvalue.size() != static_cast<std::size_t>(B)) throw Error("Critic::backward: dvalue must have B values");
   using detail::W;
-  Mat<S> gv(1, B);
+  Mat<S>& gv = c.gv;
+  gv.resize(1, B);
   for (int b = 0; b < B; ++b) gv(0, b) = dvalue[static_cast<std::size_t>(b)];
   detail::linear_grad_params(ps_, c.out, c.v2, gv);
-  Mat<S> g2 = W(ps_, c.out).transpose() * gv;
+  Mat<S>& g2 = c.gfc2;
+  g2.noalias() = W(ps_, c.out).transpose() * gv;
   relu_back(c.v2, g2);
   detail::linear_grad_params(ps_, c.fc2, c.cat, g2);
-  const Mat<S> gcat = W(ps_, c.fc2).transpose() * g2;
-  Mat<S> g1 = gcat.bottomRows(cfg_.fc1);
+  Mat<S>& gcat = c.gcat;
+  gcat.noalias() = W(ps_, c.fc2).transpose() * g2;
+  Mat<S>& g1 = c.gfc1;
+  g1 = gcat.bottomRows(cfg_.fc1);
   relu_back(c.v1, g1);
   detail::linear_grad_params(ps_, c.fc1, c.pooled, g1);
-  const Mat<S> gpool = W(ps_, c.fc1).transpose() * g1;
-  Mat<S> go2 = Mat<S>::Zero(E, P);
+  Mat<S>& gpool = c.gpool;
+  gpool.noalias() = W(ps_, c.fc1).transpose() * g1;
+  Mat<S>& go2 = c.go2;
+  go2.setZero(E, P);
   for (int b = 0; b < B; ++b) {
     const int n = c.len[static_cast<std::size_t>(b)];
     if (n == 0) continue;
     const S inv = S(1) / static_cast<S>(n);
     for (int i = 0; i < n; ++i) go2.col(c.off[static_cast<std::size_t>(b)] + i) = gpool.col(b) * inv;
   }
-  Mat<S> go1, gm;
-  dgate_backward(ps_, c.g2, c.gc1.o, c.m, c.gc2, go2, go1, gm);
+  Mat<S>& go1 = c.go1;
+  Mat<S>& gm = c.gm;
+  dgate_backward(ps_, c.g2, c.gc1.o, c.m, c.gc2, go2, go1, gm, c.gs);
   relu_back(c.m, gm);
   detail::linear_grad_params(ps_, c.mlp2, c.m1, gm);
-  Mat<S> gm1 = W(ps_, c.mlp2).transpose() * gm;
+  Mat<S>& gm1 = c.gm1;
+  gm1.noalias() = W(ps_, c.mlp2).transpose() * gm;
   relu_back(c.m1, gm1);
   detail::linear_grad_params(ps_, c.mlp1, c.l2, gm1);
-  const Mat<S> gl2 = W(ps_, c.mlp1).transpose() * gm1;
-  Mat<S> tmp;
+  Mat<S>& gl2 = c.gl2;
+  gl2.noalias() = W(ps_, c.mlp1).transpose() * gm1;
+  Mat<S>& tmp = c.tmp;
   ln_backward(ps_, c.ln2, c.lc2, gl2, tmp);
   go1 += tmp;
-  Mat<S> ge, ga1;
-  dgate_backward(ps_, c.g1, c.e, c.a1, c.gc1, go1, ge, ga1);
+  Mat<S>& ge = c.ge;
+  Mat<S>& ga1 = c.ga1;
+  dgate_backward(ps_, c.g1, c.e, c.a1, c.gc1, go1, ge, ga1, c.gs);
   relu_back(c.a1, ga1);
   detail::linear_grad_params(ps_, c.proj, c.u, ga1);
-  const Mat<S> gu = W(ps_, c.proj).transpose() * ga1;
+  Mat<S>& gu = c.gu;
+  gu.noalias() = W(ps_, c.proj).transpose() * ga1;
 
-  Mat<S> gkv = Mat<S>::Zero(2 * I, P), gq = Mat<S>::Zero(I, P);
+  Mat<S>& gkv = c.gkv;
+  gkv.setZero(2 * I, P);
+  Mat<S>& gq = c.gq;
+  gq.setZero(I, P);
   const S scale = S(1) / std::sqrt(static_cast<S>(Dh));
   std::vector<S> gp;
   for (int b = 0; b < B; ++b) {
@@ -384,7 +410,8 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
   }
   detail::linear_grad_params(ps_, c.kv, c.x1, gkv);
   detail::linear_grad_params(ps_, c.q, c.x1, gq);
-  Mat<S> gx1 = W(ps_, c.kv).transpose() * gkv;
+  Mat<S>& gx1 = c.gx1;
+  gx1.noalias() = W(ps_, c.kv).transpose() * gkv;
   gx1.noalias() += W(ps_, c.q).transpose() * gq;
   ln_backward(ps_, c.ln1, c.lc1, gx1, tmp);
   ge += tmp;
@@ -397,7 +424,8 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
     }
   }
   if (dother != nullptr) {
-    const Mat<S> gX = W(ps_, c.embed).transpose() * ge;
+    Mat<S>& gX = c.gX;
+    gX.noalias() = W(ps_, c.embed).transpose() * ge;
     dother->assign(static_cast<std::size_t>(B) * static_cast<std::size_t>(c.N_max) * kOtherDim, S(0));
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {

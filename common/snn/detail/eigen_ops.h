@@ -95,7 +95,9 @@ inline void neuron_step(Spike k, S lam, bool first, const S* v_prev, const S* s_
 // T consecutive steps of n values each. g: in = dL/ds_t from downstream layers at step t; out = dL/dc_t.
 template <class S>
 void neuron_backward(Spike k, S lam, int T, std::size_t n, const S* v, const S* s, S* g) {
-  std::vector<S> gv_next(n, S(0));
+  // Scratch reused across calls: large first-touch allocations cost more than the scan itself.
+  thread_local std::vector<S> gv_next;
+  gv_next.resize(n);
   for (int t = T - 1; t >= 0; --t) {
     const S* vt = v + static_cast<std::size_t>(t) * n;
     const S* st = s + static_cast<std::size_t>(t) * n;

@@ -1,0 +1,115 @@
+// Spiking actor / GTrMean critic benchmarks: decision latency (fast path), PPO step throughput, spike rates.
+#include <benchmark/benchmark.h>
+
+#include <string>
+#include <vector>
+
+#include "core/rng.h"
+#include "snn/actor.h"
+#include "snn/critic.h"
+#include "snn/fast_actor.h"
+#include "snn/ppo.h"
+
+namespace {
+
+using namespace casrl::snn;
+
+const char* preset_name(std::int64_t i) { return i == 0 ? "paper" : "cpu"; }
+
+Batch<float> make_batch(casrl::SplitMix64& rng, int B, int min_n, int max_n) {
+  Batch<float> b;
+  b.B = B;
+  b.N_max = max_n;
+  for (int i = 0; i < B * kHostDim; ++i) b.host.push_back(static_cast<float>(rng.uniform(-1.0, 1.0)));
+  for (int i = 0; i < B; ++i) b.lengths.push_back(static_cast<int>(rng.uniform_int(min_n, max_n)));
+  for (int i = 0; i < B * max_n * kOtherDim; ++i) b.other.push_back(static_cast<float>(rng.uniform(-1.5, 1.5)));
+  return b;
+}
+
+// Batch 1 (or `B`) decision with the fast path: args = preset, other agents, batch size.
+void BM_Decision(benchmark::State& state) {
+  const auto cfg = actor_preset(preset_name(state.range(0)));
+  const int n = static_cast<int>(state.range(1)), B = static_cast<int>(state.range(2));
+  Actor<float> actor(cfg);
+  casrl::SplitMix64 rng(1);
+  actor.init(rng);
+  FastActor fast(cfg);
+  fast.load(actor.params());
+  const auto batch = make_batch(rng, B, n, n);
+  std::vector<float> probs;
+  for (auto _ : state) {
+    fast.probs(batch, probs);
+    benchmark::DoNotOptimize(probs.data());
+  }
+  state.counters["decisions/s"] = benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_Decision)
+    ->ArgNames({"paper0_cpu1", "others", "B"})
+    ->Args({0, 1, 1})->Args({0, 3, 1})->Args({0, 9, 1})->Args({0, 9, 10})
+    ->Args({1, 1, 1})->Args({1, 3, 1})->Args({1, 9, 1})->Args({1, 9, 10})
+    ->Unit(benchmark::kMicrosecond);
+
+// The same decision through the training forward (for comparison with the fast path).
+void BM_DecisionTrainingForward(benchmark::State& state) {
+  const auto cfg = actor_preset(preset_name(state.range(0)));
+  const int n = static_cast<int>(state.range(1));
+  Actor<float> actor(cfg);
+  casrl::SplitMix64 rng(1);
+  actor.init(rng);
+  const auto batch = make_batch(rng, 1, n, n);
+  std::vector<float> logits;
+  for (auto _ : state) {
+    actor.forward(batch, logits);
+    benchmark::DoNotOptimize(logits.data());
+  }
+}
+BENCHMARK(BM_DecisionTrainingForward)->ArgNames({"paper0_cpu1", "others"})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMicrosecond);
+
+// One PPO step on 1,024 samples with 1..9 other agents: actor + critic forward and backward, objective, clip, Adam.
+void BM_PpoStep(benchmark::State& state) {
+  const std::string preset = preset_name(state.range(0));
+  const auto acfg = actor_preset(preset);
+  const auto ccfg = critic_preset(preset);
+  Actor<float> actor(acfg);
+  Critic<float> critic(ccfg);
+  casrl::SplitMix64 rng(2);
+  actor.init(rng);
+  critic.init(rng);
+  const int B = 1024;
+  const auto batch = make_batch(rng, B, 1, 9);
+  std::vector<int> actions(B);
+  std::vector<float> old_logp(B), adv(B), ret(B);
+  for (int b = 0; b < B; ++b) {
+    actions[static_cast<std::size_t>(b)] = static_cast<int>(rng.uniform_int(0, acfg.n_actions - 1));
+    old_logp[static_cast<std::size_t>(b)] = static_cast<float>(rng.uniform(-3.0, -1.5));
+    adv[static_cast<std::size_t>(b)] = static_cast<float>(rng.uniform(-1.0, 1.0));
+    ret[static_cast<std::size_t>(b)] = static_cast<float>(rng.uniform(-1.0, 1.0));
+  }
+  Adam<float> adam(1e-4);
+  std::vector<ParamSet<float>*> sets{&actor.params(), &critic.params()};
+  std::vector<float> logits, value;
+  PpoCoefs coefs;
+  auto ppo_step = [&] {
+    actor.params().zero_grad();
+    critic.params().zero_grad();
+    actor.forward(batch, logits);
+    critic.forward(batch, value);
+    const auto r = ppo_objective(logits, acfg.n_actions, actions, old_logp, adv, ret, value, coefs);
+    actor.backward(r.grad_logits);
+    critic.backward(r.grad_value);
+    clip_grad_norm(sets, 0.5);
+    adam.step(sets);
+  };
+  ppo_step();  // warm-up: PPO runs 10 epochs on the same memory, so the caches are sized after the first
+  for (auto _ : state) {
+    ppo_step();
+    benchmark::DoNotOptimize(actor.params()[0].value.data());
+  }
+  state.counters["samples/s"] = benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
+  for (const auto& l : actor.spike_counts()) state.counters["rate_" + l.layer] = l.rate();
+}
+BENCHMARK(BM_PpoStep)->ArgNames({"paper0_cpu1"})->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
