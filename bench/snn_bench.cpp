@@ -52,18 +52,21 @@ BENCHMARK(BM_Decision)
 // The same decision through the training forward (for comparison with the fast path).
 void BM_DecisionTrainingForward(benchmark::State& state) {
   const auto cfg = actor_preset(preset_name(state.range(0)));
-  const int n = static_cast<int>(state.range(1));
+  const int n = static_cast<int>(state.range(1)), B = static_cast<int>(state.range(2));
   Actor<float> actor(cfg);
   casrl::SplitMix64 rng(1);
   actor.init(rng);
-  const auto batch = make_batch(rng, 1, n, n);
+  const auto batch = make_batch(rng, B, n, n);
   std::vector<float> logits;
   for (auto _ : state) {
     actor.forward(batch, logits);
     benchmark::DoNotOptimize(logits.data());
   }
 }
-BENCHMARK(BM_DecisionTrainingForward)->ArgNames({"paper0_cpu1", "others"})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DecisionTrainingForward)
+    ->ArgNames({"paper0_cpu1", "others", "B"})
+    ->Args({0, 1, 1})->Args({0, 9, 10})->Args({1, 1, 1})->Args({1, 9, 10})
+    ->Unit(benchmark::kMicrosecond);
 
 // One PPO step on 1,024 samples with 1..9 other agents: actor + critic forward and backward, objective, clip, Adam.
 void BM_PpoStep(benchmark::State& state) {

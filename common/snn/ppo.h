@@ -54,6 +54,14 @@ class Adam {
   void set_lr(double lr) { lr_ = lr; }
   double lr() const { return lr_; }
   std::int64_t steps() const { return t_; }
+  // Optimiser state for checkpoints: step count and the moments per trainable tensor, in iteration order.
+  const std::vector<std::vector<S>>& first_moments() const { return m_; }
+  const std::vector<std::vector<S>>& second_moments() const { return v_; }
+  void set_state(std::int64_t t, std::vector<std::vector<S>> m, std::vector<std::vector<S>> v) {
+    t_ = t;
+    m_ = std::move(m);
+    v_ = std::move(v);
+  }
 
  private:
   double lr_, b1_, b2_, eps_;

@@ -9,8 +9,10 @@
 #include "core/rng.h"
 #include "snn/actor.h"
 #include "snn/critic.h"
+#include "snn/fast_actor.h"
 #include "snn/fixture.h"
 #include "snn/params.h"
+#include "snn/ppo.h"
 
 namespace {
 
@@ -129,4 +131,34 @@ TEST_CASE("bad fixture files give InputError naming file and key", "[snn][fixtur
   casrl::write_file_atomic(bad, j.dump());
   CHECK_THROWS_AS(casrl::snn::check_fixture<double>(bad, 1e-9), casrl::InputError);
   std::filesystem::remove(bad);
+}
+
+TEST_CASE("fast path reproduces the fixture's probabilities in float", "[snn][fixture][fast]") {
+  const auto j = nlohmann::json::parse(casrl::read_file(kFixture));
+  const auto cfg = casrl::snn::fixture_config(kFixture);
+  casrl::snn::Actor<float> actor(cfg.actor);
+  for (auto& p : actor.params().all()) {
+    const auto& d = j["params"][p.name]["data"];
+    for (std::size_t i = 0; i < p.size(); ++i) p.value[i] = static_cast<float>(d[i].get<double>());
+  }
+  casrl::snn::Batch<float> batch;
+  batch.B = j["inputs"]["host"]["shape"][0].get<int>();
+  batch.N_max = j["inputs"]["other"]["shape"][1].get<int>();
+  for (const auto& v : j["inputs"]["host"]["data"]) batch.host.push_back(static_cast<float>(v.get<double>()));
+  for (const auto& v : j["inputs"]["other"]["data"]) batch.other.push_back(static_cast<float>(v.get<double>()));
+  for (const auto& v : j["inputs"]["lengths"]["data"]) batch.lengths.push_back(v.get<int>());
+  casrl::snn::FastActor fast(cfg.actor);
+  fast.load(actor.params());
+  std::vector<float> pf, logits;
+  fast.probs(batch, pf);
+  actor.forward(batch, logits);
+  const auto pt = casrl::snn::softmax(logits, cfg.actor.n_actions);
+  const auto& ref = j["outputs"]["probs"]["data"];
+  REQUIRE(pf.size() == ref.size());
+  for (std::size_t i = 0; i < pf.size(); ++i) {
+    CHECK(std::abs(pf[i] - pt[i]) <= 1e-6F);
+    CHECK(std::abs(static_cast<double>(pf[i]) - ref[i].get<double>()) <= 1e-6);
+  }
+  const int K = cfg.actor.n_actions;
+  for (int b = 0; b < batch.B; ++b) CHECK(casrl::snn::argmax(pf.data() + b * K, K) == casrl::snn::argmax(pt.data() + b * K, K));
 }

@@ -18,13 +18,13 @@ struct CheckFixtureOptions {
   std::vector<std::string> files;
   double tol = -1.0;  // < 0: 1e-9 in double, 1e-5 in float
   bool use_float = false;
-  bool verbose = false;
+  bool quiet = false;
 };
 
-void print_report(const snn::CheckReport& r, bool verbose) {
+void print_report(const snn::CheckReport& r, bool quiet) {
   std::printf("%s (%s, tol %.1e)\n", r.file.c_str(), r.precision.c_str(), r.tol);
   for (const auto& l : r.lines) {
-    if (verbose || !l.pass) {
+    if (!quiet || !l.pass) {
       std::printf("  %-4s %-52s max_rel_err %.3e  (scale %.3e, %zu values)\n", l.pass ? "ok" : "FAIL", l.name.c_str(),
                   l.error, l.ref_scale, l.count);
     }
@@ -64,13 +64,13 @@ void add_nn_command(CLI::App& app) {
   cf->add_option("files", opt->files, "Fixture JSON files (casrl-fixture-v1)")->required();
   cf->add_option("--tol", opt->tol, "Tolerance on max |ours - ref| / max |ref| (default 1e-9, --float 1e-5)");
   cf->add_flag("--float", opt->use_float, "Run in float32 instead of float64");
-  cf->add_flag("-v,--verbose", opt->verbose, "Print every compared tensor");
+  cf->add_flag("-q,--quiet", opt->quiet, "Print only failing tensors and the per-group summary");
   cf->callback([opt] {
     const double tol = opt->tol >= 0.0 ? opt->tol : (opt->use_float ? 1e-5 : 1e-9);
     bool all = true;
     for (const auto& f : opt->files) {
       const auto r = opt->use_float ? snn::check_fixture<float>(f, tol) : snn::check_fixture<double>(f, tol);
-      print_report(r, opt->verbose);
+      print_report(r, opt->quiet);
       all = all && r.pass();
     }
     std::fflush(stdout);
