@@ -14,6 +14,9 @@
 #include "eval/metrics.h"
 #include "eval/paper.h"
 #include "eval/svg.h"
+#include "config/config.h"
+#include "rl/snn_policy.h"
+#include "rl/trainer.h"
 
 namespace casrl::cli {
 
@@ -58,11 +61,25 @@ std::string policy_label(const std::string& spec) {
   return spec;
 }
 
+// --policy: the scripted policies of the eval library, or ckpt:PATH (greedy learned policy, fast path).
+eval::PolicyFactory make_factory(const std::string& spec) {
+  if (spec.rfind("ckpt:", 0) != 0) return eval::policy_factory(spec);
+  auto loaded = std::make_shared<rl::LoadedActor>(rl::load_actor(spec.substr(5)));
+  spdlog::info("policy {}: {} actor from update {}", spec, loaded->config.actor().encoder(), loaded->update);
+  return [loaded]() -> std::unique_ptr<sim::Policy> {
+    auto actor = snn::make_actor<float>(loaded->config.actor().encoder(), config::actor_config(loaded->config));
+    actor->params().copy_values_from(loaded->actor->params());
+    actor->params_changed();
+    rl::SnnPolicyOptions po;  // greedy, evaluation normalisation, every other agent observed
+    return std::make_unique<rl::SnnPolicy>(std::move(actor), po);
+  };
+}
+
 std::string fmt3(double v) { return std::isnan(v) ? "  n/a" : fmt::format("{:.3f}", v); }
 
 void run_eval(const EvalArgs& a) {
   const eval::Protocol protocol = eval::parse_protocol(a.protocol);
-  const eval::PolicyFactory factory = eval::policy_factory(a.policy);
+  const eval::PolicyFactory factory = make_factory(a.policy);
   const std::vector<int> ns = parse_int_list(a.agents, "--agents");
   const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
   // Check everything before running anything: every N has its set, and the output folders are writable.

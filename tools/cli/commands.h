@@ -9,6 +9,7 @@ namespace casrl::cli {
 void add_nn_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
+void add_train_command(CLI::App& app);
 
 // The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
 std::filesystem::path shared_dir();

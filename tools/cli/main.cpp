@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
   casrl::cli::add_eval_command(app);
   casrl::cli::add_bench_command(app);
+  casrl::cli::add_train_command(app);
   casrl::cli::add_nn_command(app);
   try {
     app.parse(argc, argv);

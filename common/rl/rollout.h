@@ -1,0 +1,101 @@
+#pragma once
+// Rollout core (spec §7.2): K scenarios stepped together; every learning agent acts with the shared policy
+// (sampled actions, one batched forward over all environments), the others follow the policy mix; per-agent
+// segments of up to T_train steps with bootstrapping go to an ExperienceSink. Episodes continue across segments
+// and across updates. Every random draw comes from streams derived from (seed, worker, env, episode).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/rng.h"
+#include "rl/batch_builder.h"
+#include "rl/experience.h"
+#include "sim/baseline_policies.h"
+#include "sim/scenario.h"
+#include "sim/world.h"
+#include "snn/net.h"
+
+namespace casrl::rl {
+
+struct RolloutConfig {
+  int num_envs = 16;
+  int t_train = 32;
+  double gamma = 0.99;
+  double gae_lambda = 0.95;
+  sim::WorldConfig world;        // training: budget 2.5x, game over when the learning agents are done
+  sim::ScenarioConfig scenario;  // agent counts, kinds, policy mix
+  int max_others = 9;            // observed others (MAX_NUM_AGENTS - 1)
+  std::uint64_t seed = 1;
+  std::uint32_t worker_id = 0;
+};
+
+// Outcomes of learning agents' episodes that ended since the last take_stats().
+struct EpisodeStats {
+  std::int64_t agent_episodes = 0;
+  std::int64_t goals = 0;
+  std::int64_t collisions = 0;
+  std::int64_t timeouts = 0;
+  std::int64_t env_episodes = 0;
+  double reward_sum = 0;  // summed over learning agents' finished episodes
+  std::int64_t steps = 0;  // learning-agent decisions
+
+  void add(const EpisodeStats& o);
+  double goal_rate() const { return agent_episodes ? static_cast<double>(goals) / agent_episodes : 0.0; }
+  double collision_rate() const { return agent_episodes ? static_cast<double>(collisions) / agent_episodes : 0.0; }
+  double timeout_rate() const { return agent_episodes ? static_cast<double>(timeouts) / agent_episodes : 0.0; }
+  double mean_reward() const { return agent_episodes ? reward_sum / static_cast<double>(agent_episodes) : 0.0; }
+};
+
+class RolloutCore {
+ public:
+  RolloutCore(const RolloutConfig& cfg, snn::ActorNet<float>& actor, snn::ValueNet<float>& critic);
+
+  // One step of every environment. Finished segments are pushed to `sink`. Returns transitions pushed.
+  int step(ExperienceSink& sink, double omega_g, std::int64_t policy_version);
+
+  // Live changes: take effect when each environment starts its next episode.
+  void set_scenario(const sim::ScenarioConfig& s) { cfg_.scenario = s; }
+  void set_max_others(int m) { cfg_.max_others = m; }
+  const RolloutConfig& config() const { return cfg_; }
+
+  EpisodeStats take_stats();
+
+  // Exact state of every environment (worlds, roles, buffers, random streams) for checkpoints.
+  std::string save_state() const;
+  void load_state(const std::string& blob);
+
+ private:
+  struct AgentBuffer {
+    std::vector<Transition> steps;
+    double episode_reward = 0;
+    bool finished = false;
+  };
+  struct Env {
+    sim::World world;
+    std::vector<sim::AgentRole> roles;
+    std::vector<AgentBuffer> buffers;
+    std::int64_t episode = 0;
+    SplitMix64 action_rng;
+  };
+
+  void reset_env(std::size_t e);
+  void flush_segment(std::size_t e, std::size_t agent, float bootstrap, bool terminal, ExperienceSink& sink);
+
+  RolloutConfig cfg_;
+  snn::ActorNet<float>& actor_;
+  snn::ValueNet<float>& critic_;
+  std::vector<Env> envs_;
+  sim::NonCooperativePolicy noncoop_;
+  sim::StaticPolicy static_;
+  EpisodeStats stats_;
+  // Scratch reused every step.
+  BatchBuilder builder_;
+  snn::Batch<float> batch_;
+  std::vector<float> logits_, values_;
+  std::vector<std::pair<std::size_t, std::size_t>> who_;  // (env, agent) per batch row
+  sim::RawObservation raw_;
+  sim::NetInput net_in_;
+  std::vector<sim::NetInput> pending_in_;
+};
+
+}  // namespace casrl::rl

@@ -1,0 +1,35 @@
+#include "rl/snn_policy.h"
+
+#include <algorithm>
+
+#include "snn/ppo.h"
+
+namespace casrl::rl {
+
+SnnPolicy::SnnPolicy(snn::ActorNet<float>& actor, const SnnPolicyOptions& opt)
+    : actor_(&actor), opt_(opt), rng_(opt.seed) {}
+
+SnnPolicy::SnnPolicy(std::unique_ptr<snn::ActorNet<float>> actor, const SnnPolicyOptions& opt)
+    : owned_(std::move(actor)), actor_(owned_.get()), opt_(opt), rng_(opt.seed) {}
+
+void SnnPolicy::decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) {
+  builder_.clear();
+  const int max_others = opt_.max_others > 0 ? opt_.max_others : std::max(1, world.num_agents() - 1);
+  for (int id : agents) {
+    sim::observe(world, id, max_others, raw_);
+    sim::normalize(raw_, opt_.norm, in_);
+    builder_.add(in_);
+  }
+  builder_.build(batch_);
+  actor_->act_logits(batch_, logits_);
+  const int k = actor_->n_actions();
+  std::vector<float> probs;
+  if (!opt_.greedy) probs = snn::softmax(logits_, k);
+  for (std::size_t r = 0; r < agents.size(); ++r) {
+    const float* row = &logits_[r * static_cast<std::size_t>(k)];
+    const int a = opt_.greedy ? snn::argmax(row, k) : snn::sample_categorical(&probs[r * static_cast<std::size_t>(k)], k, rng_);
+    actions[r] = sim::action_from_id(a, world.agent(agents[r]).pref_speed_mps);
+  }
+}
+
+}  // namespace casrl::rl

@@ -1,0 +1,45 @@
+#pragma once
+// The learned policy as a sim::Policy: every agent it controls is observed, normalised and put into one batch;
+// the actor's fast inference path gives the logits; actions are arg-max (evaluation) or sampled.
+#include <memory>
+
+#include "core/rng.h"
+#include "rl/batch_builder.h"
+#include "sim/observation.h"
+#include "sim/policy.h"
+#include "snn/net.h"
+
+namespace casrl::rl {
+
+struct SnnPolicyOptions {
+  bool greedy = true;          // evaluation takes the arg-max (spec §2.2)
+  int max_others = 0;          // observed others; 0: every other agent (unlimited sensing, evaluation)
+  sim::NormPrecision norm = sim::NormPrecision::kEval;
+  std::uint64_t seed = 0;      // sampling stream when !greedy
+};
+
+class SnnPolicy final : public sim::Policy {
+ public:
+  // Shares `actor` (not owned); it must outlive the policy.
+  SnnPolicy(snn::ActorNet<float>& actor, const SnnPolicyOptions& opt);
+  // Owns its actor.
+  SnnPolicy(std::unique_ptr<snn::ActorNet<float>> actor, const SnnPolicyOptions& opt);
+
+  std::string name() const override { return "snn:" + actor_->encoder(); }
+  void decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) override;
+  // Spike counts of the last decision (for energy reports).
+  std::vector<snn::LayerSpikes> last_spikes() const { return actor_->spike_counts(); }
+
+ private:
+  std::unique_ptr<snn::ActorNet<float>> owned_;
+  snn::ActorNet<float>* actor_;
+  SnnPolicyOptions opt_;
+  SplitMix64 rng_;
+  BatchBuilder builder_;
+  snn::Batch<float> batch_;
+  std::vector<float> logits_;
+  sim::RawObservation raw_;
+  sim::NetInput in_;
+};
+
+}  // namespace casrl::rl

@@ -1,0 +1,334 @@
+#include "rl/trainer.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+
+#include "config/checkpoint.h"
+#include "config/config.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "core/progress.h"
+#include "rl/learner.h"
+#include "rl/snn_policy.h"
+#include "sim/policy.h"
+
+namespace casrl::rl {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr std::uint64_t kInitStream = 11;
+constexpr std::uint64_t kLearnerStream = 12;
+constexpr std::uint64_t kEvalStream = 13;
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+PpoParams ppo_params(const config::TrainConfig& c) {
+  PpoParams p;
+  p.epochs = c.ppo().epochs();
+  p.minibatch_size = c.ppo().minibatch_size();
+  p.clip = c.ppo().clip();
+  p.value_coef = c.ppo().value_coef();
+  p.entropy_coef = c.ppo().entropy_coef();
+  p.max_grad_norm = c.ppo().max_grad_norm();
+  p.adam_beta1 = c.ppo().adam_beta1();
+  p.adam_beta2 = c.ppo().adam_beta2();
+  p.adam_eps = c.ppo().adam_eps();
+  return p;
+}
+
+RolloutConfig rollout_config(const config::TrainConfig& c, std::int64_t update) {
+  RolloutConfig r;
+  r.num_envs = c.ppo().num_envs();
+  r.t_train = c.ppo().t_train();
+  r.gamma = c.ppo().gamma();
+  r.gae_lambda = c.ppo().gae_lambda();
+  r.world = config::world_config(c);
+  const int max_agents = config::max_agents_at(c, update);
+  r.scenario = config::scenario_config(c, max_agents);
+  r.max_others = max_agents - 1;
+  r.seed = c.seed();
+  r.worker_id = 0;
+  return r;
+}
+
+}  // namespace
+
+EvalResult evaluate_fixed(snn::ActorNet<float>& actor, const config::TrainConfig& cfg, int episodes,
+                          std::int64_t update) {
+  EvalResult out;
+  sim::WorldConfig wc = config::world_config(cfg);
+  wc.end_when_all_agents_done = true;
+  sim::ScenarioConfig sc = config::scenario_config(cfg, config::max_agents_at(cfg, update));
+  sc.mix = sim::PolicyMix{0.0, 1.0, 0.0};  // every agent runs the policy under test
+  SnnPolicyOptions po;
+  po.greedy = true;
+  po.norm = sim::NormPrecision::kTrain;
+  po.max_others = config::max_agents_at(cfg, update) - 1;
+  SnnPolicy policy(actor, po);
+  const double omega_g = config::schedule_at(cfg.ppo().omega_g(), update);
+  sim::Stepper stepper;
+  double reward = 0;
+  std::int64_t goals = 0, collisions = 0, timeouts = 0;
+  for (int e = 0; e < episodes; ++e) {
+    // Independent of training: the same episodes for every update and every run with this seed.
+    SplitMix64 rng = make_stream(cfg.seed(), {kEvalStream, static_cast<std::uint64_t>(e)});
+    const sim::Scenario s = sim::generate_training_scenario(sc, rng);
+    sim::World w(wc);
+    w.reset(s.agents);
+    std::vector<sim::Policy*> pol(s.agents.size(), &policy);
+    while (!w.game_over()) {
+      stepper.step(w, pol, omega_g);
+      for (double r : w.rewards()) reward += r;
+    }
+    for (const sim::Agent& a : w.agents()) {
+      ++out.agent_episodes;
+      goals += a.at_goal ? 1 : 0;
+      collisions += (!a.at_goal && a.in_collision) ? 1 : 0;
+      timeouts += (!a.at_goal && !a.in_collision) ? 1 : 0;
+    }
+  }
+  const double n = out.agent_episodes > 0 ? static_cast<double>(out.agent_episodes) : 1.0;
+  out.goal_rate = static_cast<double>(goals) / n;
+  out.collision_rate = static_cast<double>(collisions) / n;
+  out.timeout_rate = static_cast<double>(timeouts) / n;
+  out.mean_reward = reward / n;
+  return out;
+}
+
+struct Trainer::Impl {
+  config::TrainConfig cfg;
+  TrainOptions opt;
+  std::unique_ptr<snn::ActorNet<float>> actor;
+  std::unique_ptr<snn::ValueNet<float>> critic;
+  std::unique_ptr<Learner> learner;
+  std::unique_ptr<RolloutCore> rollout;
+  std::unique_ptr<ReplayMemory> memory;
+  InProcessWeights weights;
+  SplitMix64 learner_rng{0};
+  std::int64_t update = 0;
+  config::RunningStats stats;
+  double wall_before_s = 0;  // wall time of earlier sessions of this run
+
+  void save_checkpoint(const fs::path& path, double wall_s) {
+    config::Checkpoint ck;
+    ck.set_schema_version(config::kCheckpointSchemaVersion);
+    *ck.mutable_config() = cfg;
+    ck.set_update(update);
+    config::pack_params(actor->params(), ck.mutable_actor());
+    config::pack_params(critic->params(), ck.mutable_critic());
+    auto* adam = ck.mutable_adam();
+    adam->set_step(learner->adam().steps());
+    const auto& m = learner->adam().first_moments();
+    const auto& v = learner->adam().second_moments();
+    for (std::size_t i = 0; i < m.size(); ++i) {
+      const std::vector<int> shape = {static_cast<int>(m[i].size())};
+      config::fill_blob(*adam->add_m(), fmt::format("m{}", i), shape, m[i]);
+      config::fill_blob(*adam->add_v(), fmt::format("v{}", i), shape, v[i]);
+    }
+    auto* rs = ck.add_streams();
+    rs->set_name("learner");
+    rs->set_state(learner_rng.state());
+    *ck.mutable_stats() = stats;
+    ck.mutable_stats()->set_wall_time_s(wall_before_s + wall_s);
+    ck.set_rollout_state(rollout->save_state());
+    ck.set_created_unix_s(static_cast<std::int64_t>(std::time(nullptr)));
+    config::write_checkpoint(path, ck);
+  }
+
+  void load_checkpoint(const fs::path& path) {
+    const config::Checkpoint ck = config::read_checkpoint(path);
+    if (config::config_hash(ck.config()) != config::config_hash(cfg)) {
+      spdlog::warn("resuming with the configuration stored in {} (it differs from the command line's)", path.string());
+    }
+    const auto updates = cfg.updates();
+    const auto every = cfg.checkpoint_every();
+    const auto threads = cfg.threads();
+    cfg = ck.config();
+    // Run-length settings may change on resume; the method may not.
+    cfg.set_updates(updates);
+    cfg.set_checkpoint_every(every);
+    cfg.set_threads(threads);
+    build();
+    config::unpack_params(ck.actor(), actor->params(), path.string() + " actor");
+    config::unpack_params(ck.critic(), critic->params(), path.string() + " critic");
+    std::vector<std::vector<float>> m, v;
+    for (int i = 0; i < ck.adam().m_size(); ++i) {
+      m.push_back(config::blob_values(ck.adam().m(i), path.string() + " adam"));
+      v.push_back(config::blob_values(ck.adam().v(i), path.string() + " adam"));
+    }
+    learner->adam().set_state(ck.adam().step(), std::move(m), std::move(v));
+    for (const auto& s : ck.streams()) {
+      if (s.name() == "learner") learner_rng.set_state(s.state());
+    }
+    update = ck.update();
+    stats = ck.stats();
+    wall_before_s = stats.wall_time_s();
+    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *actor, *critic);
+    rollout->load_state(ck.rollout_state());
+    actor->params_changed();
+  }
+
+  void build() {
+    actor = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
+    critic = snn::make_critic<float>(cfg.critic().kind(), config::critic_config(cfg));
+    SplitMix64 init = make_stream(cfg.seed(), {kInitStream});
+    actor->init(init);
+    critic->init(init);
+    actor->params_changed();
+    learner = std::make_unique<Learner>(*actor, *critic, ppo_params(cfg), std::max(1, cfg.threads()),
+                                        cfg.actor().encoder(), config::actor_config(cfg), cfg.critic().kind(),
+                                        config::critic_config(cfg));
+    learner_rng = make_stream(cfg.seed(), {kLearnerStream});
+    memory = std::make_unique<ReplayMemory>(static_cast<std::size_t>(cfg.ppo().memory_size()));
+    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *actor, *critic);
+  }
+};
+
+Trainer::Trainer(config::TrainConfig cfg, TrainOptions opt) : impl_(std::make_unique<Impl>()) {
+  config::validate(cfg);
+  impl_->cfg = std::move(cfg);
+  impl_->opt = std::move(opt);
+}
+
+Trainer::~Trainer() = default;
+
+TrainSummary Trainer::run() {
+  Impl& m = *impl_;
+  ensure_writable_dir(m.opt.run_dir);
+  const fs::path ckpt = m.opt.run_dir / kCheckpointName;
+  const fs::path log_path = m.opt.run_dir / "train_log.csv";
+  if (m.opt.updates >= 0) m.cfg.set_updates(m.opt.updates);
+  if (m.opt.resume) {
+    if (!fs::exists(ckpt)) throw InputError("--resume: no checkpoint at " + ckpt.string());
+    m.load_checkpoint(ckpt);
+    spdlog::info("resumed from {} at update {}", ckpt.string(), m.update);
+  } else {
+    if (fs::exists(ckpt)) {
+      throw UsageError("run folder " + m.opt.run_dir.string() +
+                       " already holds a checkpoint; use --resume or another --run-dir");
+    }
+    m.build();
+  }
+  const std::string cfg_text = config::to_text(m.cfg);
+  write_file_atomic(m.opt.run_dir / "config.txt", cfg_text);
+  spdlog::info("configuration (hash {}):\n{}", config::hash_string(config::config_hash(m.cfg)), cfg_text);
+
+  const bool new_log = !m.opt.resume || !fs::exists(log_path);
+  std::FILE* log = std::fopen(log_path.c_str(), new_log ? "w" : "a");
+  if (log == nullptr) throw OutputError("cannot write " + log_path.string());
+  bool header_done = !new_log;
+
+  const std::int64_t target = m.cfg.updates() > 0 ? m.cfg.updates() : std::numeric_limits<std::int64_t>::max();
+  const auto t0 = Clock::now();
+  Progress progress("train", target == std::numeric_limits<std::int64_t>::max() ? 0 : target - m.update, "updates");
+  TrainSummary summary;
+  const int eval_eps = m.cfg.eval_episodes();
+  if (eval_eps > 0) {
+    const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, m.update + 1);
+    summary.eval_goal_rate_first = e.goal_rate;
+    summary.eval_reward_first = e.mean_reward;
+    summary.eval_goal_rate_last = e.goal_rate;
+    summary.eval_reward_last = e.mean_reward;
+  }
+  int max_agents = config::max_agents_at(m.cfg, m.update + 1);
+  while (m.update < target) {
+    if (m.opt.stop != nullptr && m.opt.stop->load()) break;
+    if (m.opt.minutes > 0 && seconds_since(t0) > 60.0 * m.opt.minutes) break;
+    const std::int64_t u = m.update + 1;  // the update being collected for (the reference counts from 1)
+    const int ma = config::max_agents_at(m.cfg, u);
+    if (ma != max_agents) {
+      max_agents = ma;
+      m.rollout->set_scenario(config::scenario_config(m.cfg, ma));
+      m.rollout->set_max_others(ma - 1);
+      spdlog::info("curriculum: up to {} agents from update {}", ma, u);
+    }
+    const double omega_g = config::schedule_at(m.cfg.ppo().omega_g(), u);
+    const auto tc = Clock::now();
+    std::int64_t collected = 0;
+    while (!m.memory->full()) collected += m.rollout->step(*m.memory, omega_g, m.update);
+    const double collect_s = seconds_since(tc);
+    const auto tu = Clock::now();
+    const double lr = config::schedule_at(m.cfg.ppo().lr(), u);
+    const UpdateStats us = m.learner->update(*m.memory, lr, m.learner_rng);
+    const double update_s = seconds_since(tu);
+    m.memory->clear();
+    m.update = u;
+    m.weights.publish(m.update, m.actor->params(), m.critic->params());
+    const EpisodeStats es = m.rollout->take_stats();
+    m.stats.set_samples(m.stats.samples() + collected);
+    m.stats.set_episodes(m.stats.episodes() + es.agent_episodes);
+    m.stats.set_goals(m.stats.goals() + es.goals);
+    m.stats.set_collisions(m.stats.collisions() + es.collisions);
+    m.stats.set_timeouts(m.stats.timeouts() + es.timeouts);
+    double eval_goal = NAN, eval_reward = NAN;
+    if (eval_eps > 0 && m.cfg.eval_every() > 0 && m.update % m.cfg.eval_every() == 0) {
+      const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, m.update);
+      eval_goal = e.goal_rate;
+      eval_reward = e.mean_reward;
+      summary.eval_goal_rate_last = e.goal_rate;
+      summary.eval_reward_last = e.mean_reward;
+    }
+    // Telemetry row.
+    const double sps = static_cast<double>(collected) / std::max(1e-9, collect_s + update_s);
+    if (!header_done) {
+      std::string h =
+          "update,samples,samples_per_s,episodes,goal_rate,collision_rate,timeout_rate,mean_reward,policy_loss,"
+          "value_loss,entropy,approx_kl,clip_frac,grad_norm,lr,omega_g,max_agents,collect_s,update_s,"
+          "eval_goal_rate,eval_reward";
+      for (const auto& s : us.spikes) h += ",spike_" + s.layer;
+      std::fprintf(log, "%s\n", h.c_str());
+      header_done = true;
+    }
+    std::string row = fmt::format("{},{},{:.1f},{},{:.4f},{:.4f},{:.4f},{:.5f},{:.6g},{:.6g},{:.6g},{:.6g},{:.4f},{:.6g},"
+                                  "{:.3g},{:.3g},{},{:.4f},{:.4f},{:.4f},{:.5f}",
+                                  m.update, m.stats.samples(), sps, es.agent_episodes, es.goal_rate(),
+                                  es.collision_rate(), es.timeout_rate(), es.mean_reward(), us.policy_loss,
+                                  us.value_loss, us.entropy, us.approx_kl, us.clip_frac, us.grad_norm, lr, omega_g,
+                                  max_agents, collect_s, update_s, eval_goal, eval_reward);
+    for (const auto& s : us.spikes) row += fmt::format(",{:.4f}", s.rate());
+    std::fprintf(log, "%s\n", row.c_str());
+    std::fflush(log);
+    if (m.opt.progress) {
+      progress.tick(1, fmt::format("update {} | {:.0f} samples/s | goal {:.2f} coll {:.2f} timeout {:.2f} | "
+                                   "reward {:.3f}{}",
+                                   m.update, sps, es.goal_rate(), es.collision_rate(), es.timeout_rate(),
+                                   es.mean_reward(),
+                                   std::isnan(eval_goal) ? std::string() : fmt::format(" | eval goal {:.2f}", eval_goal)));
+    }
+    if (m.cfg.checkpoint_every() > 0 && m.update % m.cfg.checkpoint_every() == 0) {
+      m.save_checkpoint(ckpt, seconds_since(t0));
+    }
+  }
+  std::fclose(log);
+  // Always leave a checkpoint of the final state (also after Ctrl-C).
+  m.save_checkpoint(ckpt, seconds_since(t0));
+  if (m.opt.progress) progress.finish(fmt::format("update {}", m.update));
+  summary.updates = m.update;
+  summary.samples = m.stats.samples();
+  summary.wall_s = seconds_since(t0);
+  summary.checkpoint = ckpt;
+  spdlog::info("checkpoint {} (update {})", ckpt.string(), m.update);
+  return summary;
+}
+
+LoadedActor load_actor(const fs::path& path) {
+  const config::Checkpoint ck = config::read_checkpoint(path);
+  LoadedActor out;
+  out.config = ck.config();
+  out.update = ck.update();
+  out.actor = snn::make_actor<float>(out.config.actor().encoder(), config::actor_config(out.config));
+  config::unpack_params(ck.actor(), out.actor->params(), path.string() + " actor");
+  out.actor->params_changed();
+  return out;
+}
+
+}  // namespace casrl::rl

@@ -1,0 +1,74 @@
+// `casrl train`: in-process PPO/STBP training with progress, telemetry, checkpoints and exact resume.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <csignal>
+
+#include "commands.h"
+#include "config/config.h"
+#include "core/error.h"
+#include "rl/trainer.h"
+
+namespace casrl::cli {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_stop_signal(int) { g_stop.store(true); }
+
+struct TrainArgs {
+  std::string preset = "cpu";
+  std::string config_file;
+  std::vector<std::string> overrides;
+  std::string run_dir = "runs/train";
+  std::int64_t updates = -1;
+  double minutes = 0;
+  bool resume = false;
+};
+
+void run_train(const TrainArgs& a) {
+  config::TrainConfig cfg = config::preset(a.preset);
+  if (!a.config_file.empty()) config::merge_file(cfg, a.config_file);
+  for (const auto& o : a.overrides) config::apply_override(cfg, o);
+  config::validate(cfg);
+  rl::TrainOptions opt;
+  opt.run_dir = a.run_dir;
+  opt.updates = a.updates;
+  opt.minutes = a.minutes;
+  opt.resume = a.resume;
+  opt.stop = &g_stop;
+  // Ctrl-C / SIGTERM: finish the current update, write the checkpoint, exit cleanly.
+  g_stop.store(false);
+  auto old_int = std::signal(SIGINT, on_stop_signal);
+  auto old_term = std::signal(SIGTERM, on_stop_signal);
+  rl::Trainer trainer(cfg, opt);
+  const rl::TrainSummary s = trainer.run();
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  fmt::print("trained to update {} ({} samples) in {:.1f} s; checkpoint {}\n", s.updates, s.samples, s.wall_s,
+             s.checkpoint.string());
+  if (s.eval_goal_rate_first >= 0) {
+    fmt::print("fixed evaluation episodes: goal rate {:.3f} -> {:.3f}, mean reward {:.3f} -> {:.3f}\n",
+               s.eval_goal_rate_first, s.eval_goal_rate_last, s.eval_reward_first, s.eval_reward_last);
+  }
+  if (g_stop.load()) spdlog::info("stopped by signal; resume with --resume --run-dir {}", a.run_dir);
+}
+
+}  // namespace
+
+void add_train_command(CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  CLI::App* sub = app.add_subcommand("train", "Train the spiking policy in one process (PPO through the spikes)");
+  sub->add_option("--preset", args->preset, "paper | cpu | tiny")->capture_default_str();
+  sub->add_option("--config", args->config_file, "Protobuf text file applied on top of the preset");
+  sub->add_option("--set", args->overrides, "Override a key, e.g. --set ppo.epochs=4 (repeatable)");
+  sub->add_option("--run-dir", args->run_dir, "Folder for config.txt, train_log.csv, checkpoint.ckpt")
+      ->capture_default_str();
+  sub->add_option("--updates", args->updates, "Stop after this many updates (default: the configuration's)");
+  sub->add_option("--minutes", args->minutes, "Also stop after this wall time");
+  sub->add_flag("--resume", args->resume, "Continue from RUN_DIR/checkpoint.ckpt");
+  sub->callback([args] { run_train(*args); });
+}
+
+}  // namespace casrl::cli
