@@ -209,3 +209,29 @@ TEST_CASE("fast path gives the training forward's probabilities", "[snn][actor][
     }
   }
 }
+
+TEST_CASE("samples without other agents get a zero ATF current; T = 1 works", "[snn][actor]") {
+  auto cfg = small_config();
+  cfg.T = 1;
+  Actor<double> a(cfg);
+  SplitMix64 rng(15);
+  a.init(rng);
+  auto batch = snn_test::random_batch<double>(rng, 3, 3);
+  batch.lengths = {0, 2, 0};
+  std::vector<double> l, dh, dother;
+  a.forward(batch, l);
+  for (double v : l) REQUIRE(std::isfinite(v));
+  const auto cur = a.intermediate("atf_cur", 0);
+  for (int k = 0; k < cfg.atf; ++k) {
+    CHECK(cur[static_cast<std::size_t>(k)] == 0.0);
+    CHECK(cur[static_cast<std::size_t>(2 * cfg.atf + k)] == 0.0);
+  }
+  a.params().zero_grad();
+  a.backward(random_dlogits(rng, 3 * cfg.n_actions), &dh, &dother);
+  for (std::size_t i = 0; i < dother.size(); ++i) {
+    const auto b = i / (3 * 7);
+    if (b != 1) REQUIRE(dother[i] == 0.0);
+  }
+  CHECK_THROWS(a.intermediate("nope", 0));
+  CHECK_THROWS(a.intermediate("emb", 1));
+}

@@ -68,12 +68,20 @@ void add_nn_command(CLI::App& app) {
   cf->callback([opt] {
     const double tol = opt->tol >= 0.0 ? opt->tol : (opt->use_float ? 1e-5 : 1e-9);
     bool all = true;
+    std::string input_errors;
     for (const auto& f : opt->files) {
-      const auto r = opt->use_float ? snn::check_fixture<float>(f, tol) : snn::check_fixture<double>(f, tol);
-      print_report(r, opt->quiet);
-      all = all && r.pass();
+      try {
+        const auto r = opt->use_float ? snn::check_fixture<float>(f, tol) : snn::check_fixture<double>(f, tol);
+        print_report(r, opt->quiet);
+        all = all && r.pass();
+      } catch (const InputError& e) {
+        // Keep checking the other files; report the bad one at the end (exit code 3).
+        std::printf("%s: ERROR %s\n", f.c_str(), e.what());
+        input_errors += (input_errors.empty() ? "" : "; ") + std::string(e.what());
+      }
     }
     std::fflush(stdout);
+    if (!input_errors.empty()) throw InputError(input_errors);
     if (!all) throw Error("fixture check failed: values above tolerance");  // exit code 1
   });
 }
