@@ -39,7 +39,7 @@ std::vector<double> random_dlogits(SplitMix64& rng, int n) {
 
 }  // namespace
 
-TEST_CASE("actor parameter names and shapes follow the fixture order", "[snn][actor]") {
+TEST_CASE("snn: actor parameter names and shapes follow the fixture order", "[snn][actor]") {
   const auto cfg = casrl::snn::actor_preset("paper");
   Actor<float> a(cfg);
   const auto& ps = a.params();
@@ -53,7 +53,7 @@ TEST_CASE("actor parameter names and shapes follow the fixture order", "[snn][ac
   CHECK(ps.count() == 5656758 - 11 + 525312);
 }
 
-TEST_CASE("default init is PyTorch-like and reproducible", "[snn][actor]") {
+TEST_CASE("snn: default init is PyTorch-like and reproducible", "[snn][actor]") {
   const auto cfg = casrl::snn::actor_preset("cpu");
   Actor<float> a(cfg), b(cfg);
   SplitMix64 r1(5), r2(5);
@@ -67,7 +67,7 @@ TEST_CASE("default init is PyTorch-like and reproducible", "[snn][actor]") {
   for (float v : a.params().at("actor.host.bias").value) REQUIRE(std::abs(v) <= hb);
 }
 
-TEST_CASE("actor outputs and gradients do not depend on padding", "[snn][actor]") {
+TEST_CASE("snn: actor outputs and gradients do not depend on padding", "[snn][actor]") {
   const auto cfg = small_config();
   Actor<double> a(cfg);
   SplitMix64 rng(11);
@@ -120,7 +120,7 @@ TEST_CASE("actor outputs and gradients do not depend on padding", "[snn][actor]"
   CHECK(s > 0.0);
 }
 
-TEST_CASE("a sample's logits do not depend on the rest of the batch", "[snn][actor]") {
+TEST_CASE("snn: a sample's logits do not depend on the rest of the batch", "[snn][actor]") {
   const auto cfg = small_config();
   Actor<double> a(cfg);
   SplitMix64 rng(12);
@@ -141,7 +141,7 @@ TEST_CASE("a sample's logits do not depend on the rest of the batch", "[snn][act
   }
 }
 
-TEST_CASE("freeze_spike_mlp marks only mlp1/mlp2 untrainable and still computes their gradients", "[snn][actor]") {
+TEST_CASE("snn: freeze_spike_mlp marks only mlp1/mlp2 untrainable and still computes their gradients", "[snn][actor]") {
   auto cfg = small_config();
   cfg.freeze_spike_mlp = true;
   Actor<double> a(cfg);
@@ -164,7 +164,7 @@ TEST_CASE("freeze_spike_mlp marks only mlp1/mlp2 untrainable and still computes 
   CHECK(a.params().at("actor.atf.weight").value != Actor<double>(cfg).params().at("actor.atf.weight").value);
 }
 
-TEST_CASE("spike counts cover every layer with consistent slots", "[snn][actor]") {
+TEST_CASE("snn: spike counts cover every layer with consistent slots", "[snn][actor]") {
   const auto cfg = small_config();
   Actor<float> a(cfg);
   SplitMix64 rng(14);
@@ -184,7 +184,7 @@ TEST_CASE("spike counts cover every layer with consistent slots", "[snn][actor]"
   }
 }
 
-TEST_CASE("fast path gives the training forward's probabilities", "[snn][actor][fast]") {
+TEST_CASE("snn: fast path gives the training forward's probabilities", "[snn][actor][fast]") {
   for (const auto& cfg : {small_config(), casrl::snn::actor_preset("cpu")}) {
     for (std::uint64_t seed : {21ULL, 22ULL, 23ULL}) {
       Actor<float> a(cfg);
@@ -210,7 +210,7 @@ TEST_CASE("fast path gives the training forward's probabilities", "[snn][actor][
   }
 }
 
-TEST_CASE("samples without other agents get a zero ATF current; T = 1 works", "[snn][actor]") {
+TEST_CASE("snn: samples without other agents get a zero ATF current; T = 1 works", "[snn][actor]") {
   auto cfg = small_config();
   cfg.T = 1;
   Actor<double> a(cfg);

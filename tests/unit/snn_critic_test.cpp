@@ -34,13 +34,13 @@ double loss(Critic<double>& c, const casrl::snn::Batch<double>& b, const std::ve
 
 }  // namespace
 
-TEST_CASE("critic parameter count matches the paper preset", "[snn][critic]") {
+TEST_CASE("snn: critic parameter count matches the paper preset", "[snn][critic]") {
   Critic<float> c(casrl::snn::critic_preset("paper"));
   // Spec §6.6: GTrMeanCritic has 5,943,820 parameters including one unused 11-entry logstd.
   CHECK(c.params().count() == 5943820 - 11);
 }
 
-TEST_CASE("critic gradients match central finite differences", "[snn][critic]") {
+TEST_CASE("snn: critic gradients match central finite differences", "[snn][critic]") {
   const auto cfg = small_config();
   Critic<double> c(cfg);
   SplitMix64 rng(31);
@@ -102,7 +102,7 @@ TEST_CASE("critic gradients match central finite differences", "[snn][critic]") 
   }
 }
 
-TEST_CASE("critic value does not depend on padding; empty samples pool to zero", "[snn][critic]") {
+TEST_CASE("snn: critic value does not depend on padding; empty samples pool to zero", "[snn][critic]") {
   const auto cfg = small_config();
   Critic<float> c(cfg);
   SplitMix64 rng(32);

@@ -35,7 +35,7 @@ bool has_line(const casrl::snn::CheckReport& r, const std::string& prefix) {
 
 }  // namespace
 
-TEST_CASE("shared fixture matches in double", "[snn][fixture]") {
+TEST_CASE("snn: shared fixture matches in double", "[snn][fixture]") {
   const auto r = casrl::snn::check_fixture<double>(kFixture, 1e-9);
   // Every group of the file is covered.
   for (const char* g : {"outputs.logits", "outputs.value", "outputs.spike_counts.att", "intermediates.t2.att",
@@ -51,11 +51,11 @@ TEST_CASE("shared fixture matches in double", "[snn][fixture]") {
   CHECK(r.worst()->error < 1e-12);
 }
 
-TEST_CASE("shared fixture matches in float within 1e-5", "[snn][fixture]") {
+TEST_CASE("snn: shared fixture matches in float within 1e-5", "[snn][fixture]") {
   require_pass(casrl::snn::check_fixture<float>(kFixture, 1e-5));
 }
 
-TEST_CASE("splitmix64 generator reproduces the fixture's explicit weights bit for bit", "[snn][fixture]") {
+TEST_CASE("snn: splitmix64 generator reproduces the fixture's explicit weights bit for bit", "[snn][fixture]") {
   const auto j = nlohmann::json::parse(casrl::read_file(kFixture));
   const auto cfg = casrl::snn::fixture_config(kFixture);
   casrl::snn::Actor<double> actor(cfg.actor);
@@ -80,7 +80,7 @@ TEST_CASE("splitmix64 generator reproduces the fixture's explicit weights bit fo
   CHECK(critic.params().count() == j["n_params"]["critic"].get<std::size_t>());
 }
 
-TEST_CASE("fixture with regenerated weights (explicit_params false) checks grad summaries", "[snn][fixture]") {
+TEST_CASE("snn: fixture with regenerated weights (explicit_params false) checks grad summaries", "[snn][fixture]") {
   // Turn the shared file into a full-size-style file: drop params, replace grads by summaries.
   auto j = nlohmann::json::parse(casrl::read_file(kFixture));
   j["explicit_params"] = false;
@@ -116,7 +116,7 @@ TEST_CASE("fixture with regenerated weights (explicit_params false) checks grad 
   std::filesystem::remove(tmp);
 }
 
-TEST_CASE("bad fixture files give InputError naming file and key", "[snn][fixture]") {
+TEST_CASE("snn: bad fixture files give InputError naming file and key", "[snn][fixture]") {
   const auto dir = std::filesystem::temp_directory_path();
   CHECK_THROWS_AS(casrl::snn::check_fixture<double>(dir / "does_not_exist.json", 1e-9), casrl::InputError);
   const auto bad = dir / "casrl_snn_bad.json";
@@ -133,7 +133,7 @@ TEST_CASE("bad fixture files give InputError naming file and key", "[snn][fixtur
   std::filesystem::remove(bad);
 }
 
-TEST_CASE("fast path reproduces the fixture's probabilities in float", "[snn][fixture][fast]") {
+TEST_CASE("snn: fast path reproduces the fixture's probabilities in float", "[snn][fixture][fast]") {
   const auto j = nlohmann::json::parse(casrl::read_file(kFixture));
   const auto cfg = casrl::snn::fixture_config(kFixture);
   casrl::snn::Actor<float> actor(cfg.actor);

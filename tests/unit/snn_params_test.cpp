@@ -20,7 +20,7 @@ std::filesystem::path tmp_file(const char* name) { return std::filesystem::temp_
 
 }  // namespace
 
-TEST_CASE("parameter files round-trip actor and critic", "[snn][params]") {
+TEST_CASE("snn: parameter files round-trip actor and critic", "[snn][params]") {
   const auto acfg = casrl::snn::actor_preset("cpu");
   const auto ccfg = casrl::snn::critic_preset("cpu");
   Actor<float> a(acfg);
@@ -42,7 +42,7 @@ TEST_CASE("parameter files round-trip actor and critic", "[snn][params]") {
   std::filesystem::remove(path);
 }
 
-TEST_CASE("loading a wrong-shape, corrupt or truncated parameter file fails clearly", "[snn][params]") {
+TEST_CASE("snn: loading a wrong-shape, corrupt or truncated parameter file fails clearly", "[snn][params]") {
   const auto acfg = casrl::snn::actor_preset("cpu");
   Actor<float> a(acfg);
   casrl::SplitMix64 rng(4);

@@ -7,7 +7,7 @@
 
 using namespace casrl::snn;
 
-TEST_CASE("Adam matches the PyTorch update on a tiny case", "[snn][ppo]") {
+TEST_CASE("snn: Adam matches the PyTorch update on a tiny case", "[snn][ppo]") {
   ParamSet<double> ps;
   ps.add("w", {2}, 0, 0);
   ps[0].value = {1.0, -2.0};
@@ -26,7 +26,7 @@ TEST_CASE("Adam matches the PyTorch update on a tiny case", "[snn][ppo]") {
   CHECK(ps[0].value[1] == Approx(-2.0 + 0.1 / (1.0 + 1e-8) - upd).epsilon(1e-12));
 }
 
-TEST_CASE("global-norm clipping over several sets skips untrainable tensors", "[snn][ppo]") {
+TEST_CASE("snn: global-norm clipping over several sets skips untrainable tensors", "[snn][ppo]") {
   ParamSet<float> a, b;
   a.add("x", {1}, 0, 0);
   b.add("y", {1}, 0, 0);
@@ -45,7 +45,7 @@ TEST_CASE("global-norm clipping over several sets skips untrainable tensors", "[
   CHECK(a[0].grad[0] == Approx(0.6F).epsilon(1e-5));
 }
 
-TEST_CASE("PPO objective gradients match finite differences", "[snn][ppo]") {
+TEST_CASE("snn: PPO objective gradients match finite differences", "[snn][ppo]") {
   casrl::SplitMix64 rng(7);
   const int B = 6, K = 5;
   std::vector<double> logits(B * K), old(B), adv(B), ret(B), val(B);
@@ -82,7 +82,7 @@ TEST_CASE("PPO objective gradients match finite differences", "[snn][ppo]") {
   }
 }
 
-TEST_CASE("log_softmax, entropy and categorical sampling", "[snn][ppo]") {
+TEST_CASE("snn: log_softmax, entropy and categorical sampling", "[snn][ppo]") {
   const std::vector<double> z = {0.0, std::log(3.0)};  // p = 1/4, 3/4
   const auto lp = log_softmax(z, 2);
   CHECK(std::exp(lp[0]) == Approx(0.25));
