@@ -1,0 +1,56 @@
+#pragma once
+// Training configuration: presets, protobuf text files layered on a preset, command-line overrides, validation,
+// and the conversions to the library configs (snn / sim). The schema is casrl.proto (TrainConfig).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "config/casrl.pb.h"
+#include "sim/scenario.h"
+#include "sim/world.h"
+#include "snn/config.h"
+
+namespace casrl::config {
+
+// "paper" (spec §6.5 widths, §7.1 PPO), "cpu" (same method, reduced widths), "tiny" (CI smoke training).
+// Throws UsageError listing the presets for an unknown name.
+TrainConfig preset(const std::string& name);
+std::vector<std::string> preset_names();
+
+// Parses protobuf text format. Unknown fields and bad values throw UsageError "source:line:col: message".
+TrainConfig parse_text(const std::string& text, const std::string& source);
+// Reads and parses a file (InputError when missing / unreadable, UsageError for its contents).
+TrainConfig load_file(const std::string& path);
+// Applies a text file on top of `base`: every field the text sets overwrites the base value (also when it sets a
+// default such as 0 or false); repeated fields the text sets replace the base list entirely.
+void merge_text(TrainConfig& base, const std::string& text, const std::string& source);
+void merge_file(TrainConfig& base, const std::string& path);
+
+// One "key=value" assignment on a dotted path, e.g. "ppo.epochs=4", "actor.encoder=atf_only",
+// "ppo.lr=0:3e-4,2000:1e-4", "curriculum=0:4,3000:10". A message value may be given in text format:
+// "scenario.mix={learning: 1}". Throws UsageError for an unknown key or a value that does not parse.
+void apply_override(TrainConfig& cfg, const std::string& assignment);
+
+// Throws UsageError naming the key, e.g. "ppo.gamma = 1.5 is out of range (0, 1]".
+void validate(const TrainConfig& cfg);
+
+// Protobuf text format, one field per line (what `casrl train` prints and saves in the run folder).
+std::string to_text(const TrainConfig& cfg);
+
+// Conversions to the library configs.
+snn::ActorConfig actor_config(const TrainConfig& cfg);
+snn::CriticConfig critic_config(const TrainConfig& cfg);
+sim::ScenarioConfig scenario_config(const TrainConfig& cfg, int max_agents);
+sim::WorldConfig world_config(const TrainConfig& cfg);  // training: game over when every learning agent is done
+
+// Value of a step schedule at `update` (the last step with from_update <= update; the first step before it).
+// Throws UsageError for an empty schedule.
+double schedule_at(const google::protobuf::RepeatedPtrField<ScheduleStep>& steps, std::int64_t update);
+int max_agents_at(const TrainConfig& cfg, std::int64_t update);
+
+// FNV-1a 64 over the deterministic serialization of everything that changes the math: excludes preset (a label),
+// updates, checkpoint_every, threads, eval_episodes and eval_every.
+std::uint64_t config_hash(const TrainConfig& cfg);
+std::string hash_string(std::uint64_t hash);  // 16 hex digits
+
+}  // namespace casrl::config
