@@ -118,28 +118,37 @@ void gate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Mat
       gx(i, j) = gg * (S(1) - c.z(i, j));
     }
   }
-  gW(ps, g.Wg).noalias() += ghp * y.transpose();
-  gW(ps, g.Ug).noalias() += ghp * c.rx.transpose();
-  gy.noalias() = W(ps, g.Wg).transpose() * ghp;
-  Mat<S>& grx = sc.grx;
-  grx.noalias() = W(ps, g.Ug).transpose() * ghp;
-  Mat<S>& grp = sc.grp;
-  grp.resize(E, n);
-  for (Eigen::Index j = 0; j < n; ++j) {
-    for (Eigen::Index i = 0; i < E; ++i) {
-      grp(i, j) = grx(i, j) * x(i, j) * detail::surrogate(Spike::G, c.r_pre(i, j));
-      gx(i, j) += grx(i, j) * c.r(i, j);
+  // While no z gate fires (the usual state at b_g = 2), the h and r paths carry no gradient: skip their GEMMs.
+  const bool h_path = !ghp.isZero(S(0));
+  if (h_path) {
+    gW(ps, g.Wg).noalias() += ghp * y.transpose();
+    gW(ps, g.Ug).noalias() += ghp * c.rx.transpose();
+    gy.noalias() = W(ps, g.Wg).transpose() * ghp;
+    Mat<S>& grx = sc.grx;
+    grx.noalias() = W(ps, g.Ug).transpose() * ghp;
+    Mat<S>& grp = sc.grp;
+    grp.resize(E, n);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      for (Eigen::Index i = 0; i < E; ++i) {
+        grp(i, j) = grx(i, j) * x(i, j) * detail::surrogate(Spike::G, c.r_pre(i, j));
+        gx(i, j) += grx(i, j) * c.r(i, j);
+      }
     }
+  } else {
+    gy.setZero(E, n);
   }
   gW(ps, g.Wz).noalias() += gz * y.transpose();
   gW(ps, g.Uz).noalias() += gz * x.transpose();
-  detail::gvec(ps, g.bg, static_cast<int>(E)).noalias() -= gz.rowwise().sum();
+  detail::gvec(ps, g.bg, static_cast<int>(E)).noalias() -= detail::row_sums(gz);
   gy.noalias() += W(ps, g.Wz).transpose() * gz;
   gx.noalias() += W(ps, g.Uz).transpose() * gz;
-  gW(ps, g.Wr).noalias() += grp * y.transpose();
-  gW(ps, g.Ur).noalias() += grp * x.transpose();
-  gy.noalias() += W(ps, g.Wr).transpose() * grp;
-  gx.noalias() += W(ps, g.Ur).transpose() * grp;
+  if (h_path) {
+    const Mat<S>& grp = sc.grp;
+    gW(ps, g.Wr).noalias() += grp * y.transpose();
+    gW(ps, g.Ur).noalias() += grp * x.transpose();
+    gy.noalias() += W(ps, g.Wr).transpose() * grp;
+    gx.noalias() += W(ps, g.Ur).transpose() * grp;
+  }
 }
 
 template <class S>

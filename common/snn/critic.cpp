@@ -155,7 +155,7 @@ void dgate_backward(ParamSet<S>& ps, const GateIdx& g, const Mat<S>& x, const Ma
   gx.array() += grx.array() * c.r.array();
   gW(ps, g.Wz).noalias() += gz * y.transpose();
   gW(ps, g.Uz).noalias() += gz * x.transpose();
-  detail::gvec(ps, g.bg, static_cast<int>(E)).noalias() -= gz.rowwise().sum();
+  detail::gvec(ps, g.bg, static_cast<int>(E)).noalias() -= detail::row_sums(gz);
   gy.noalias() += W(ps, g.Wz).transpose() * gz;
   gx.noalias() += W(ps, g.Uz).transpose() * gz;
   gW(ps, g.Wr).noalias() += grp * y.transpose();
@@ -308,7 +308,7 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   c.pooled.setZero(E, B);
   for (int b = 0; b < B; ++b) {
     const int n = c.len[static_cast<std::size_t>(b)];
-    if (n > 0) c.pooled.col(b) = c.gc2.o.middleCols(c.off[static_cast<std::size_t>(b)], n).rowwise().sum() * (S(1) / static_cast<S>(n));
+    if (n > 0) c.pooled.col(b) = detail::row_sums(c.gc2.o.middleCols(c.off[static_cast<std::size_t>(b)], n)) * (S(1) / static_cast<S>(n));
   }
   c.v1.resize(cfg_.fc1, B);
   detail::linear(ps_, c.fc1, c.pooled, c.v1);

@@ -46,11 +46,21 @@ void linear(const ParamSet<S>& ps, const Lin& l, const X& x, Y&& y) {
   if (l.b >= 0) y.colwise() += bvec(ps, l.b, l.out);
 }
 
+// Sum over the columns, added column by column: the same order whatever the storage, offset or alignment.
+// (Eigen's rowwise().sum() peels and reorders by alignment, so a reused scratch buffer could change the last
+// bits and make a resumed run differ from an uninterrupted one.)
+template <class M>
+Vec<typename M::Scalar> row_sums(const M& m) {
+  Vec<typename M::Scalar> s = Vec<typename M::Scalar>::Zero(m.rows());
+  for (Eigen::Index j = 0; j < m.cols(); ++j) s += m.col(j);
+  return s;
+}
+
 // Accumulates the parameter gradients of y = W x + b given gy; x and gy have the same columns.
 template <class S, class X, class G>
 void linear_grad_params(ParamSet<S>& ps, const Lin& l, const X& x, const G& gy) {
   gW(ps, l).noalias() += gy * x.transpose();
-  if (l.b >= 0) gvec(ps, l.b, l.out).noalias() += gy.rowwise().sum();
+  if (l.b >= 0) gvec(ps, l.b, l.out).noalias() += row_sums(gy);
 }
 
 // Spike functions (README §3): R fires on v > 0.5, S and G on v >= 0.
