@@ -1,8 +1,10 @@
 #include "snn/net.h"
 
 #include "core/error.h"
+#include "snn/ablation_actors.h"
 #include "snn/critic.h"
 #include "snn/fast_actor.h"
+#include "snn/lstm_critic.h"
 
 namespace casrl::snn {
 
@@ -64,13 +66,20 @@ std::string join(const std::vector<std::string>& v) {
 
 }  // namespace
 
-std::vector<std::string> actor_encoders() { return {"spikegtr_atf"}; }
-std::vector<std::string> critic_kinds() { return {"gtr_mean"}; }
+std::vector<std::string> actor_encoders() {
+  return {"spikegtr_atf", "spikegtr_mean", "atf_only", "spike_lstm", "gtr_dnn", "gtr_dnn_wide"};
+}
+std::vector<std::string> critic_kinds() { return {"gtr_mean", "lstm"}; }
 
 template <class S>
 std::unique_ptr<ActorNet<S>> make_actor(const std::string& encoder, const ActorConfig& cfg) {
   validate(cfg);
   if (encoder == "spikegtr_atf") return std::make_unique<SpikeGtrAtfActor<S>>(cfg);
+  if (encoder == "spikegtr_mean") return std::make_unique<SpikeGtrMeanActor<S>>(cfg);
+  if (encoder == "atf_only") return std::make_unique<AtfOnlyActor<S>>(cfg);
+  if (encoder == "spike_lstm") return std::make_unique<SpikeLstmActor<S>>(cfg);
+  if (encoder == "gtr_dnn") return std::make_unique<GtrDnnActor<S>>(gtr_dnn_config(cfg), "gtr_dnn");
+  if (encoder == "gtr_dnn_wide") return std::make_unique<GtrDnnActor<S>>(gtr_dnn_wide_config(cfg), "gtr_dnn_wide");
   throw UsageError("unknown actor encoder '" + encoder + "' (expected one of: " + join(actor_encoders()) + ")");
 }
 
@@ -78,6 +87,7 @@ template <class S>
 std::unique_ptr<ValueNet<S>> make_critic(const std::string& kind, const CriticConfig& cfg) {
   validate(cfg);
   if (kind == "gtr_mean") return std::make_unique<GtrMeanCritic<S>>(cfg);
+  if (kind == "lstm") return std::make_unique<LstmCritic<S>>(lstm_critic_config(cfg));
   throw UsageError("unknown critic '" + kind + "' (expected one of: " + join(critic_kinds()) + ")");
 }
 

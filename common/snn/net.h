@@ -45,12 +45,13 @@ class ValueNet {
   virtual void backward(const std::vector<S>& dvalue) = 0;
 };
 
-// Encoders: "spikegtr_atf" (CASRL, spec §6.2). Further encoders register here (see make_actor in net.cpp).
+// Encoders: "spikegtr_atf" (CASRL, spec §6.2); the ablations of §6.7 "spikegtr_mean", "atf_only", "spike_lstm",
+// "gtr_dnn" (GTrMeanActor at the reference's widths) and "gtr_dnn_wide" (at the SNN's widths), see ablation_actors.h.
 std::vector<std::string> actor_encoders();
 template <class S>
 std::unique_ptr<ActorNet<S>> make_actor(const std::string& encoder, const ActorConfig& cfg);
 
-// Critics: "gtr_mean" (spec §6.6). Further kinds register in make_critic.
+// Critics: "gtr_mean" and "lstm" (spec §6.6; lstm_critic.h).
 std::vector<std::string> critic_kinds();
 template <class S>
 std::unique_ptr<ValueNet<S>> make_critic(const std::string& kind, const CriticConfig& cfg);
