@@ -10,6 +10,8 @@ void add_nn_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_train_command(CLI::App& app);
+void add_ckpt_command(CLI::App& app);
+void add_plot_command(CLI::App& app);
 
 // The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
 std::filesystem::path shared_dir();

@@ -23,6 +23,8 @@ int main(int argc, char** argv) {
   casrl::cli::add_bench_command(app);
   casrl::cli::add_train_command(app);
   casrl::cli::add_nn_command(app);
+  casrl::cli::add_ckpt_command(app);
+  casrl::cli::add_plot_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
