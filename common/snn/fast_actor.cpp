@@ -108,7 +108,8 @@ struct FastActor::Impl {
   std::vector<float> cnt, cur, gtmp, r_pre, z_pre, h_pre, rx, sum_o2;
   std::vector<float> ch, atf_v, atf_s, h_v, h_s, f_v, f_s, out_v, fin;
   std::vector<std::vector<int>> idx_e;
-  std::vector<int> ia, ib, ic;
+  std::vector<int> ia, ib, ic, off;
+  std::vector<float> logits_buf;
 
   // Spiking gate for one position: x, y binary [E]; writes o [E].
   void gate(const TGate& g, int E, const float* x, const std::vector<int>& xi, const std::vector<int>& yi, float* o) {
@@ -186,7 +187,8 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   m.sum_o2.resize(static_cast<std::size_t>(E));
   m.fin.resize(static_cast<std::size_t>(O + A));
   if (m.idx_e.size() < static_cast<std::size_t>(P)) m.idx_e.resize(static_cast<std::size_t>(P));
-  std::vector<int> off(static_cast<std::size_t>(B) + 1, 0);
+  std::vector<int>& off = m.off;
+  off.assign(static_cast<std::size_t>(B) + 1, 0);
   for (int b = 0; b < B; ++b) off[static_cast<std::size_t>(b) + 1] = off[static_cast<std::size_t>(b)] + batch.lengths[static_cast<std::size_t>(b)];
 
   // Constant currents.
@@ -271,9 +273,8 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
 }
 
 void FastActor::probs(const Batch<float>& batch, std::vector<float>& out) {
-  std::vector<float> z;
-  logits(batch, z);
-  out = softmax(z, cfg_.n_actions);
+  logits(batch, impl_->logits_buf);
+  out = softmax(impl_->logits_buf, cfg_.n_actions);
 }
 
 }  // namespace casrl::snn
