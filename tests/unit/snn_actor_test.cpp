@@ -5,6 +5,7 @@
 
 #include "core/rng.h"
 #include "snn/actor.h"
+#include "snn/critic.h"
 #include "snn/fast_actor.h"
 #include "snn/ppo.h"
 #include "snn_test_util.h"
@@ -234,4 +235,64 @@ TEST_CASE("snn: samples without other agents get a zero ATF current; T = 1 works
   }
   CHECK_THROWS(a.intermediate("nope", 0));
   CHECK_THROWS(a.intermediate("emb", 1));
+}
+
+TEST_CASE("snn: surrogate gradients train the actor and critic in float (Adam + clipping)", "[snn][actor][train]") {
+  const auto cfg = small_config();
+  casrl::snn::CriticConfig ccfg;
+  ccfg.emb = 16;
+  ccfg.heads = 2;
+  ccfg.head_dim = 8;
+  ccfg.mlp_hidden = 16;
+  ccfg.fc1 = 16;
+  ccfg.fc2 = 8;
+  Actor<float> a(cfg);
+  casrl::snn::Critic<float> c(ccfg);
+  SplitMix64 rng(16);
+  a.init(rng);
+  c.init(rng);
+  const auto batch = snn_test::random_batch<float>(rng, 16, 5);
+  std::vector<int> target(16);
+  std::vector<float> ret(16);
+  for (int b = 0; b < 16; ++b) {
+    target[static_cast<std::size_t>(b)] = static_cast<int>(rng.uniform_int(0, cfg.n_actions - 1));
+    ret[static_cast<std::size_t>(b)] = static_cast<float>(rng.uniform(-1.0, 1.0));
+  }
+  casrl::snn::Adam<float> adam(3e-3);
+  std::vector<casrl::snn::ParamSet<float>*> sets{&a.params(), &c.params()};
+  auto losses = [&](bool step) {
+    std::vector<float> logits, value;
+    a.forward(batch, logits);
+    c.forward(batch, value);
+    const auto lp = casrl::snn::log_softmax(logits, cfg.n_actions);
+    const auto p = casrl::snn::softmax(logits, cfg.n_actions);
+    double nll = 0, mse = 0;
+    std::vector<float> dl(logits.size()), dv(16);
+    for (int b = 0; b < 16; ++b) {
+      const int t = target[static_cast<std::size_t>(b)];
+      nll -= static_cast<double>(lp[static_cast<std::size_t>(b * cfg.n_actions + t)]) / 16.0;
+      for (int k = 0; k < cfg.n_actions; ++k) {
+        const auto i = static_cast<std::size_t>(b * cfg.n_actions + k);
+        dl[i] = (p[i] - (k == t ? 1.0F : 0.0F)) / 16.0F;
+      }
+      const float d = value[static_cast<std::size_t>(b)] - ret[static_cast<std::size_t>(b)];
+      mse += static_cast<double>(d * d) / 16.0;
+      dv[static_cast<std::size_t>(b)] = 2.0F * d / 16.0F;
+    }
+    if (step) {
+      a.params().zero_grad();
+      c.params().zero_grad();
+      a.backward(dl);
+      c.backward(dv);
+      casrl::snn::clip_grad_norm(sets, 5.0);
+      adam.step(sets);
+    }
+    return std::make_pair(nll, mse);
+  };
+  const auto first = losses(false);
+  for (int it = 0; it < 150; ++it) losses(true);
+  const auto last = losses(false);
+  INFO("nll " << first.first << " -> " << last.first << ", mse " << first.second << " -> " << last.second);
+  CHECK(last.first < 0.5 * first.first);
+  CHECK(last.second < 0.2 * first.second);
 }
