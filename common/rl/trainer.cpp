@@ -298,17 +298,25 @@ TrainSummary Trainer::run() {
     std::fprintf(log, "%s\n", row.c_str());
     std::fflush(log);
     if (m.opt.progress) {
+      const std::string time_left =
+          m.opt.minutes > 0 ? " | time limit in " + format_duration(60.0 * m.opt.minutes - seconds_since(t0)) : "";
       progress.tick(1, fmt::format("update {} | {:.0f} samples/s | goal {:.2f} coll {:.2f} timeout {:.2f} | "
-                                   "reward {:.3f}{}",
+                                   "reward {:.3f}{}{}",
                                    m.update, sps, es.goal_rate(), es.collision_rate(), es.timeout_rate(),
                                    es.mean_reward(),
-                                   std::isnan(eval_goal) ? std::string() : fmt::format(" | eval goal {:.2f}", eval_goal)));
+                                   std::isnan(eval_goal) ? std::string() : fmt::format(" | eval goal {:.2f}", eval_goal),
+                                   time_left));
     }
     if (m.cfg.checkpoint_every() > 0 && m.update % m.cfg.checkpoint_every() == 0) {
       m.save_checkpoint(ckpt, seconds_since(t0));
     }
   }
   std::fclose(log);
+  if (eval_eps > 0) {
+    const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, std::max<std::int64_t>(1, m.update));
+    summary.eval_goal_rate_last = e.goal_rate;
+    summary.eval_reward_last = e.mean_reward;
+  }
   // Always leave a checkpoint of the final state (also after Ctrl-C).
   m.save_checkpoint(ckpt, seconds_since(t0));
   if (m.opt.progress) progress.finish(fmt::format("update {}", m.update));

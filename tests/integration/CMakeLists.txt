@@ -2,3 +2,4 @@
 casrl_add_test(cli_eval_test SOURCES cli_eval_test.cpp LABELS integration)
 add_dependencies(cli_eval_test casrl_cli)
 casrl_add_test(eval_table1_test SOURCES eval_table1_test.cpp LIBS casrl::eval LABELS integration)
+casrl_add_test(train_test SOURCES train_test.cpp LIBS casrl::rl LABELS integration)

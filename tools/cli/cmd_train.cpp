@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <csignal>
+#include <ctime>
 
 #include "commands.h"
 #include "config/config.h"
@@ -17,11 +18,20 @@ namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_stop_signal(int) { g_stop.store(true); }
 
+std::string default_run_dir(const std::string& preset) {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", &tm);
+  return "runs/" + preset + "-" + buf;
+}
+
 struct TrainArgs {
   std::string preset = "cpu";
   std::string config_file;
   std::vector<std::string> overrides;
-  std::string run_dir = "runs/train";
+  std::string run_dir;  // default: runs/<preset>-<UTC time>, so a second run never meets the first one's files
   std::int64_t updates = -1;
   double minutes = 0;
   bool resume = false;
@@ -33,7 +43,7 @@ void run_train(const TrainArgs& a) {
   for (const auto& o : a.overrides) config::apply_override(cfg, o);
   config::validate(cfg);
   rl::TrainOptions opt;
-  opt.run_dir = a.run_dir;
+  opt.run_dir = a.run_dir.empty() ? default_run_dir(a.preset) : a.run_dir;
   opt.updates = a.updates;
   opt.minutes = a.minutes;
   opt.resume = a.resume;
@@ -52,7 +62,7 @@ void run_train(const TrainArgs& a) {
     fmt::print("fixed evaluation episodes: goal rate {:.3f} -> {:.3f}, mean reward {:.3f} -> {:.3f}\n",
                s.eval_goal_rate_first, s.eval_goal_rate_last, s.eval_reward_first, s.eval_reward_last);
   }
-  if (g_stop.load()) spdlog::info("stopped by signal; resume with --resume --run-dir {}", a.run_dir);
+  if (g_stop.load()) spdlog::info("stopped by signal; resume with --resume --run-dir {}", opt.run_dir.string());
 }
 
 }  // namespace
@@ -63,8 +73,8 @@ void add_train_command(CLI::App& app) {
   sub->add_option("--preset", args->preset, "paper | cpu | tiny")->capture_default_str();
   sub->add_option("--config", args->config_file, "Protobuf text file applied on top of the preset");
   sub->add_option("--set", args->overrides, "Override a key, e.g. --set ppo.epochs=4 (repeatable)");
-  sub->add_option("--run-dir", args->run_dir, "Folder for config.txt, train_log.csv, checkpoint.ckpt")
-      ->capture_default_str();
+  sub->add_option("--run-dir", args->run_dir,
+                  "Folder for config.txt, train_log.csv, checkpoint.ckpt (default runs/<preset>-<UTC time>)");
   sub->add_option("--updates", args->updates, "Stop after this many updates (default: the configuration's)");
   sub->add_option("--minutes", args->minutes, "Also stop after this wall time");
   sub->add_flag("--resume", args->resume, "Continue from RUN_DIR/checkpoint.ckpt");

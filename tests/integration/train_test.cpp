@@ -1,0 +1,73 @@
+// In-process training: exact resume (3 + 2 updates == 5 in one go, bit for bit, single thread) and a short
+// seeded run that clearly improves the goal rate on fixed evaluation episodes over the untrained policy.
+#include <catch2/catch.hpp>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "config/checkpoint.h"
+#include "config/config.h"
+#include "core/error.h"
+#include "rl/trainer.h"
+
+namespace fs = std::filesystem;
+namespace rl = casrl::rl;
+namespace cfgns = casrl::config;
+
+namespace {
+
+fs::path fresh(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("casrl_train_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+rl::TrainSummary train(const cfgns::TrainConfig& c, const fs::path& dir, std::int64_t updates, bool resume) {
+  rl::TrainOptions o;
+  o.run_dir = dir;
+  o.updates = updates;
+  o.resume = resume;
+  o.progress = false;
+  rl::Trainer t(c, o);
+  return t.run();
+}
+
+}  // namespace
+
+TEST_CASE("resuming from a checkpoint continues exactly", "[train][resume]") {
+  cfgns::TrainConfig c = cfgns::preset("tiny");
+  c.set_threads(1);
+  c.set_checkpoint_every(0);
+  const fs::path a = fresh("a"), b = fresh("b");
+  train(c, a, 3, false);
+  train(c, a, 5, true);
+  train(c, b, 5, false);
+  const cfgns::Checkpoint ca = cfgns::read_checkpoint(a / rl::Trainer::kCheckpointName);
+  const cfgns::Checkpoint cb = cfgns::read_checkpoint(b / rl::Trainer::kCheckpointName);
+  CHECK(ca.update() == 5);
+  REQUIRE(ca.actor_size() == cb.actor_size());
+  for (int i = 0; i < ca.actor_size(); ++i) CHECK(ca.actor(i).data() == cb.actor(i).data());
+  for (int i = 0; i < ca.critic_size(); ++i) CHECK(ca.critic(i).data() == cb.critic(i).data());
+  CHECK(ca.adam().step() == cb.adam().step());
+  for (int i = 0; i < ca.adam().m_size(); ++i) CHECK(ca.adam().m(i).data() == cb.adam().m(i).data());
+  CHECK(ca.rollout_state() == cb.rollout_state());
+  CHECK(ca.stats().samples() == cb.stats().samples());
+  // A run folder with a checkpoint is never overwritten without --resume.
+  CHECK_THROWS_AS(train(c, b, 6, false), casrl::UsageError);
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+TEST_CASE("a short seeded run clearly beats the untrained policy on fixed episodes", "[train][learning]") {
+  cfgns::TrainConfig c = cfgns::preset("tiny");
+  c.set_eval_episodes(60);
+  c.set_eval_every(1000);  // only before and after
+  const fs::path d = fresh("learn");
+  const rl::TrainSummary s = train(c, d, 500, false);
+  INFO("goal rate " << s.eval_goal_rate_first << " -> " << s.eval_goal_rate_last << ", reward "
+                    << s.eval_reward_first << " -> " << s.eval_reward_last);
+  // Untrained agents wander; trained ones should reach their goals in most fixed episodes.
+  CHECK(s.eval_goal_rate_last >= s.eval_goal_rate_first + 0.3);
+  CHECK(s.eval_reward_last > s.eval_reward_first);
+  fs::remove_all(d);
+}
