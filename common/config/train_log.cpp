@@ -86,10 +86,11 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
   const double span = hi - lo;
   const double raw = span / std::max(target, 1);
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  // Smallest 1-2-5 step that gives at most target + 1 intervals (so a panel gets 3-6 ticks).
   double step = mag;
   for (const double m : {1.0, 2.0, 5.0, 10.0}) {
     step = m * mag;
-    if (step >= raw) break;
+    if (span / step <= target + 1) break;
   }
   std::vector<double> t;
   for (double v = std::ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step) {
@@ -252,7 +253,7 @@ std::string render_training_curves(const TrainLog& log, const std::string& title
       s += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"10\" text-anchor=\"middle\">{}</text>\n", sx(t),
                        py1 + 15, tick_label(t));
     }
-    for (const double t : nice_ticks(ylo, yhi, 4)) {
+    for (const double t : nice_ticks(ylo, yhi, 5)) {
       if (t < ylo || t > yhi) continue;
       s += fmt::format("<line x1=\"{1:.1f}\" y1=\"{0:.1f}\" x2=\"{2:.1f}\" y2=\"{0:.1f}\" stroke=\"#eee\"/>\n", sy(t),
                        px0, px1);
@@ -280,11 +281,9 @@ std::string render_training_curves(const TrainLog& log, const std::string& title
         continue;
       }
       const std::size_t first = std::min(imin, imax), second = std::max(imin, imax);
-      for (const std::size_t i : {first, second}) {
-        if (i == second && second == first && pen_down) continue;
-        path += fmt::format("{}{:.1f},{:.1f}", pen_down ? "L" : "M", sx(pts[i].first), sy(pts[i].second));
-        pen_down = true;
-      }
+      path += fmt::format("{}{:.1f},{:.1f}", pen_down ? "L" : "M", sx(pts[first].first), sy(pts[first].second));
+      if (second != first) path += fmt::format("L{:.1f},{:.1f}", sx(pts[second].first), sy(pts[second].second));
+      pen_down = true;
     }
     s += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"#1f5fa8\" stroke-width=\"1.4\"/>\n", path);
     if (pts.size() <= 30) {  // short logs: mark the points so a single update is visible

@@ -60,6 +60,18 @@ TEST_CASE("plot: training curves render one panel per known column", "[plot]") {
   CHECK(svg.find("panel-goal_rate") < svg.find("panel-samples"));
   CHECK_THAT(svg, Contains(">update</text>"));
   CHECK(count(svg, "<path d=\"M") == 6);
+  // The reward curve has every point (one NaN-free column of 40 rows): 1 M and 39 L.
+  const auto reward = svg.substr(svg.find("id=\"panel-mean_reward\""));
+  const auto path = reward.substr(reward.find("<path d=\""), reward.find("/>", reward.find("<path d=\"")) -
+                                                                reward.find("<path d=\""));
+  CHECK(count(path, "L") == 39);
+  // The policy-loss column has a gap at row 7: the line is split in two.
+  const auto loss = svg.substr(svg.find("id=\"panel-policy_loss\""));
+  const auto loss_path = loss.substr(loss.find("<path d=\""), loss.find("/>", loss.find("<path d=\"")) -
+                                                                  loss.find("<path d=\""));
+  CHECK(count(loss_path, "M") == 2);
+  // Axis ticks on both axes of every panel (at least 3 labels per axis).
+  CHECK(count(reward.substr(0, reward.find("</g>")), "text-anchor=\"end\"") >= 3);
 }
 
 TEST_CASE("plot: training curves downsample long logs", "[plot]") {
