@@ -52,6 +52,8 @@ class AblationActor : public ActorNet<S> {
   ParamSet<S> ps_;
 };
 
+// n = 0 pools to 0, so fc1 gets its bias only (the reference divides by 0: NaN that never fires, NaN fc1 gradients,
+// defect 6.8 item 5; it never feeds n = 0).
 template <class S>
 class SpikeGtrMeanActor final : public AblationActor<S> {
  public:
@@ -68,6 +70,7 @@ class SpikeGtrMeanActor final : public AblationActor<S> {
   std::unique_ptr<Impl> impl_;
 };
 
+// n = 0 gives a zero fc1 current, as in the reference.
 template <class S>
 class AtfOnlyActor final : public AblationActor<S> {
  public:
