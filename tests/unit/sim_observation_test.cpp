@@ -5,25 +5,11 @@
 #include <cmath>
 
 #include "sim/observation.h"
+#include "../support/agents.h"
 #include "sim/world.h"
 
 namespace sim = casrl::sim;
-
-namespace {
-
-sim::AgentSpec agent(double sx, double sy, double gx, double gy, double r = 0.5, double v = 1.0) {
-  sim::AgentSpec a;
-  a.start_x = sx;
-  a.start_y = sy;
-  a.goal_x = gx;
-  a.goal_y = gy;
-  a.radius_m = r;
-  a.pref_speed_mps = v;
-  a.heading_rad = std::atan2(gy - sy, gx - sx);
-  return a;
-}
-
-}  // namespace
+using casrl::testing::agent;
 
 TEST_CASE("other agents are expressed in the host's goal-aligned frame", "[obs]") {
   sim::World w;

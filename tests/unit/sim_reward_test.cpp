@@ -3,26 +3,11 @@
 
 #include <cmath>
 
+#include "../support/agents.h"
 #include "sim/world.h"
 
 namespace sim = casrl::sim;
-
-namespace {
-
-sim::AgentSpec agent(double sx, double sy, double gx, double gy, double r = 0.5) {
-  sim::AgentSpec a;
-  a.start_x = sx;
-  a.start_y = sy;
-  a.goal_x = gx;
-  a.goal_y = gy;
-  a.radius_m = r;
-  a.pref_speed_mps = 1.0;
-  a.heading_rad = std::atan2(gy - sy, gx - sx);
-  a.learning = true;
-  return a;
-}
-
-}  // namespace
+using casrl::testing::agent;
 
 TEST_CASE("the first step has zero progress reward, later steps omega_g times progress", "[reward]") {
   sim::World w;

@@ -6,24 +6,13 @@
 
 #include "sim/baseline_policies.h"
 #include "sim/geometry.h"
+#include "../support/agents.h"
 #include "sim/world.h"
 
 namespace sim = casrl::sim;
+using casrl::testing::agent;
 
 namespace {
-
-sim::AgentSpec agent(double sx, double sy, double gx, double gy, double r = 0.5, double v = 1.0) {
-  sim::AgentSpec a;
-  a.start_x = sx;
-  a.start_y = sy;
-  a.goal_x = gx;
-  a.goal_y = gy;
-  a.radius_m = r;
-  a.pref_speed_mps = v;
-  a.heading_rad = std::atan2(gy - sy, gx - sx);
-  a.learning = true;
-  return a;
-}
 
 sim::WorldConfig eval_cfg() {
   sim::WorldConfig c;
