@@ -20,3 +20,4 @@ casrl_add_test(snn_lstm_critic_test SOURCES snn_lstm_critic_test.cpp LIBS casrl:
 casrl_add_test(snn_ablation_test SOURCES snn_ablation_test.cpp LIBS casrl::snn)
 casrl_add_test(rl_experience_test SOURCES rl_experience_test.cpp LIBS casrl::rl)
 casrl_add_test(rl_rollout_test SOURCES rl_rollout_test.cpp LIBS casrl::rl)
+casrl_add_test(rl_energy_test SOURCES rl_energy_test.cpp LIBS casrl::rl casrl::eval)

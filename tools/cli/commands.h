@@ -12,6 +12,7 @@ void add_bench_command(CLI::App& app);
 void add_train_command(CLI::App& app);
 void add_ckpt_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
+void add_energy_command(CLI::App& app);
 
 // The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
 std::filesystem::path shared_dir();

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   casrl::cli::add_nn_command(app);
   casrl::cli::add_ckpt_command(app);
   casrl::cli::add_plot_command(app);
+  casrl::cli::add_energy_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
