@@ -125,12 +125,13 @@ TrainConfig cpu_preset() {
   c.set_preset("cpu");
   set_actor(c, 64, 4, 16, 64, 64, 16, 64, 3);
   set_critic(c, 64, 4, 16, 64, 64, 32);
-  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {2000, 1e-4}});
-  set_curriculum(c, {{0, 4}, {3000, 10}});
-  c.set_updates(6000);
+  // The run behind models/casrl-cpu.ckpt (docs/results.md): stage 1 (2-4 agents) for the first 5000 updates.
+  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}});
+  set_curriculum(c, {{0, 4}, {5000, 10}});
+  c.set_updates(10000);
   c.set_checkpoint_every(50);
   c.set_eval_episodes(100);
-  c.set_eval_every(50);
+  c.set_eval_every(100);
   return c;
 }
 

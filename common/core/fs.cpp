@@ -1,6 +1,7 @@
 #include "core/fs.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -21,6 +22,10 @@ void write_file_atomic(const fs::path& path, std::string_view data) {
   if (fd < 0) {
     throw OutputError("cannot write " + path.string() + ": " + std::strerror(errno));
   }
+  // mkstemp creates 0600; results and checkpoints should get the usual permissions (0666 less the umask).
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  ::fchmod(fd, 0666 & ~mask);
   const char* p = data.data();
   std::size_t left = data.size();
   bool ok = true;

@@ -114,10 +114,10 @@ TEST_CASE("config: schedules: learning rate, omega_g and curriculum", "[config]"
   CHECK(cfg::max_agents_at(c, 24999) == 4);
   CHECK(cfg::max_agents_at(c, 25000) == 10);
   const auto cpu = cfg::preset("cpu");
-  CHECK(cfg::schedule_at(cpu.ppo().lr(), 1999) == 3e-4);
-  CHECK(cfg::schedule_at(cpu.ppo().lr(), 2000) == 1e-4);
-  CHECK(cfg::max_agents_at(cpu, 2999) == 4);
-  CHECK(cfg::max_agents_at(cpu, 3000) == 10);
+  CHECK(cfg::schedule_at(cpu.ppo().lr(), 2999) == 3e-4);
+  CHECK(cfg::schedule_at(cpu.ppo().lr(), 3000) == 1e-4);
+  CHECK(cfg::max_agents_at(cpu, 4999) == 4);
+  CHECK(cfg::max_agents_at(cpu, 5000) == 10);
   const auto tiny = cfg::preset("tiny");
   CHECK(cfg::max_agents_at(tiny, 59) == 2);
   CHECK(cfg::schedule_at(tiny.ppo().lr(), 59) == 1e-3);
