@@ -41,12 +41,19 @@ void BM_Decision(benchmark::State& state) {
     fast.probs(batch, probs);
     benchmark::DoNotOptimize(probs.data());
   }
-  state.counters["decisions/s"] = benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["decisions/s"] =
+      benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_Decision)
     ->ArgNames({"paper0_cpu1", "others", "B"})
-    ->Args({0, 1, 1})->Args({0, 3, 1})->Args({0, 9, 1})->Args({0, 9, 10})
-    ->Args({1, 1, 1})->Args({1, 3, 1})->Args({1, 9, 1})->Args({1, 9, 10})
+    ->Args({0, 1, 1})
+    ->Args({0, 3, 1})
+    ->Args({0, 9, 1})
+    ->Args({0, 9, 10})
+    ->Args({1, 1, 1})
+    ->Args({1, 3, 1})
+    ->Args({1, 9, 1})
+    ->Args({1, 9, 10})
     ->Unit(benchmark::kMicrosecond);
 
 // The same decision through the training forward (for comparison with the fast path).
@@ -65,7 +72,10 @@ void BM_DecisionTrainingForward(benchmark::State& state) {
 }
 BENCHMARK(BM_DecisionTrainingForward)
     ->ArgNames({"paper0_cpu1", "others", "B"})
-    ->Args({0, 1, 1})->Args({0, 9, 10})->Args({1, 1, 1})->Args({1, 9, 10})
+    ->Args({0, 1, 1})
+    ->Args({0, 9, 10})
+    ->Args({1, 1, 1})
+    ->Args({1, 9, 10})
     ->Unit(benchmark::kMicrosecond);
 
 // One PPO step on 1,024 samples with 1..9 other agents: actor + critic forward and backward, objective, clip, Adam.
@@ -108,7 +118,8 @@ void BM_PpoStep(benchmark::State& state) {
     ppo_step();
     benchmark::DoNotOptimize(actor.params()[0].value.data());
   }
-  state.counters["samples/s"] = benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
   for (const auto& l : actor.spike_counts()) state.counters["rate_" + l.layer] = l.rate();
 }
 BENCHMARK(BM_PpoStep)->ArgNames({"paper0_cpu1"})->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();

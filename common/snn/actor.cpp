@@ -169,15 +169,16 @@ struct Actor<S>::Cache {
   std::vector<std::size_t> att_off;  // per sample offset into one step's attention block
   std::size_t natt = 0;              // attention neurons per step: sum_b H * n_b (n_b + 1) / 2
 
-  Mat<S> X, Hst;   // [7 x P], [4 x B]
-  Mat<S> ce, ch;   // constant currents [E x P], [O x B]
+  Mat<S> X, Hst;                                                                 // [7 x P], [4 x B]
+  Mat<S> ce, ch;                                                                 // constant currents [E x P], [O x B]
   Mat<S> e_v, e_s, kv_v, kv_s, q_v, q_s, u, a1_v, a1_s, m1_v, m1_s, m2_v, m2_s;  // [F x T*P]
   std::vector<S> att_v, att_s;                                                   // T * natt
   GateCache<S> gc1, gc2;
   Mat<S> sum_o2, atf_cur, atf_v, atf_s, h_v, h_s, f_in, f_v, f_s, out_v;  // [F x T*B]
   bool valid = false;
   // Forward and backward scratch, reused between calls.
-  Mat<S> cur_kv, cur_q, cur_e, cur_m, cur_a, cur_f, gout, g, gfin, gh, ga, gch, gH, gsum, go2, go1, gm, gm1, ges, ga1, gu, gkv, gq, gce, gX;
+  Mat<S> cur_kv, cur_q, cur_e, cur_m, cur_a, cur_f, gout, g, gfin, gh, ga, gch, gH, gsum, go2, go1, gm, gm1, ges, ga1,
+      gu, gkv, gq, gce, gX;
   std::vector<S> gatt;
   GateScratch<S> gs;
 };
@@ -236,7 +237,8 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   for (int b = 0; b < B; ++b) {
     const auto n = static_cast<std::size_t>(c.len[static_cast<std::size_t>(b)]);
     c.off[static_cast<std::size_t>(b) + 1] = c.off[static_cast<std::size_t>(b)] + static_cast<int>(n);
-    c.att_off[static_cast<std::size_t>(b) + 1] = c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(H) * n * (n + 1) / 2;
+    c.att_off[static_cast<std::size_t>(b) + 1] =
+        c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(H) * n * (n + 1) / 2;
   }
   const int P = c.off[static_cast<std::size_t>(B)];
   c.P = P;
@@ -246,13 +248,16 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   c.X.resize(kOtherDim, P);
   for (int b = 0; b < B; ++b) {
     for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
-      const S* src = batch.other.data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(batch.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
+      const S* src = batch.other.data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(batch.N_max) +
+                                           static_cast<std::size_t>(i)) *
+                                              kOtherDim;
       for (int k = 0; k < kOtherDim; ++k) c.X(k, c.off[static_cast<std::size_t>(b)] + i) = src[k];
     }
   }
   c.Hst.resize(kHostDim, B);
   for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < kHostDim; ++k) c.Hst(k, b) = batch.host[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)];
+    for (int k = 0; k < kHostDim; ++k)
+      c.Hst(k, b) = batch.host[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)];
   }
 
   c.ce.resize(E, P);
@@ -314,7 +319,8 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
           ui.setZero();
           for (int j = 0; j <= i; ++j) {
             const std::size_t a = c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri +
-                                  static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2 + static_cast<std::size_t>(j);
+                                  static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2 +
+                                  static_cast<std::size_t>(j);
             const S score = scale * qi.dot(c.kv_s.col(c0 + o + j).segment(h * Dh, Dh));
             const S v = t == 0 ? score : av[a - c.natt] * (one - as[a - c.natt]) + score;
             av[a] = v;
@@ -358,7 +364,9 @@ void Actor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   logits.resize(static_cast<std::size_t>(B) * static_cast<std::size_t>(K));
   const Eigen::Index last = static_cast<Eigen::Index>(T - 1) * B;
   for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) logits[static_cast<std::size_t>(b) * static_cast<std::size_t>(K) + static_cast<std::size_t>(k)] = c.out_v(k, last + b);
+    for (int k = 0; k < K; ++k)
+      logits[static_cast<std::size_t>(b) * static_cast<std::size_t>(K) + static_cast<std::size_t>(k)] =
+          c.out_v(k, last + b);
   }
   c.valid = true;
 }
@@ -380,9 +388,13 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   Mat<S>& gout = c.gout;
   gout.resize(K, TB);
   for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < K; ++k) gout(k, static_cast<Eigen::Index>(T - 1) * B + b) = dlogits[static_cast<std::size_t>(b) * static_cast<std::size_t>(K) + static_cast<std::size_t>(k)];
+    for (int k = 0; k < K; ++k)
+      gout(k, static_cast<Eigen::Index>(T - 1) * B + b) =
+          dlogits[static_cast<std::size_t>(b) * static_cast<std::size_t>(K) + static_cast<std::size_t>(k)];
   }
-  for (int t = T - 2; t >= 0; --t) gout.middleCols(static_cast<Eigen::Index>(t) * B, B) = half * gout.middleCols(static_cast<Eigen::Index>(t + 1) * B, B);
+  for (int t = T - 2; t >= 0; --t)
+    gout.middleCols(static_cast<Eigen::Index>(t) * B, B) =
+        half * gout.middleCols(static_cast<Eigen::Index>(t + 1) * B, B);
   detail::linear_grad_params(ps_, c.out, c.f_s, gout);
   Mat<S>& g = c.g;
   g.noalias() = W(ps_, c.out).transpose() * gout;  // dL/d f_s
@@ -406,7 +418,8 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
     gH.noalias() = W(ps_, c.host).transpose() * gch;
     dhost->assign(static_cast<std::size_t>(B) * kHostDim, S(0));
     for (int b = 0; b < B; ++b) {
-      for (int k = 0; k < kHostDim; ++k) (*dhost)[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)] = gH(k, b);
+      for (int k = 0; k < kHostDim; ++k)
+        (*dhost)[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)] = gH(k, b);
     }
   }
 
@@ -416,7 +429,8 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   {
     auto gb = detail::gvec(ps_, c.atf.b, cfg_.atf);
     for (int t = 0; t < T; ++t) {
-      for (int b = 0; b < B; ++b) gb += static_cast<S>(c.len[static_cast<std::size_t>(b)]) * ga.col(static_cast<Eigen::Index>(t) * B + b);
+      for (int b = 0; b < B; ++b)
+        gb += static_cast<S>(c.len[static_cast<std::size_t>(b)]) * ga.col(static_cast<Eigen::Index>(t) * B + b);
     }
   }
   Mat<S>& gsum = c.gsum;
@@ -426,7 +440,8 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   for (int t = 0; t < T; ++t) {
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
-        go2.col(static_cast<Eigen::Index>(t) * P + c.off[static_cast<std::size_t>(b)] + i) = gsum.col(static_cast<Eigen::Index>(t) * B + b);
+        go2.col(static_cast<Eigen::Index>(t) * P + c.off[static_cast<std::size_t>(b)] + i) =
+            gsum.col(static_cast<Eigen::Index>(t) * B + b);
       }
     }
   }
@@ -459,7 +474,8 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
   gatt.assign(static_cast<std::size_t>(T) * c.natt, S(0));
   const S scale = S(1) / std::sqrt(static_cast<S>(Dh));
   auto att_index = [&](int b, int h, int n, int i, int j) {
-    return c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * (static_cast<std::size_t>(n) * static_cast<std::size_t>(n + 1) / 2) +
+    return c.att_off[static_cast<std::size_t>(b)] +
+           static_cast<std::size_t>(h) * (static_cast<std::size_t>(n) * static_cast<std::size_t>(n + 1) / 2) +
            static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2 + static_cast<std::size_t>(j);
   };
   for (int t = 0; t < T; ++t) {
@@ -518,7 +534,9 @@ void Actor<S>::backward(const std::vector<S>& dlogits, std::vector<S>* dhost, st
     dother->assign(static_cast<std::size_t>(B) * static_cast<std::size_t>(c.N_max) * kOtherDim, S(0));
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
-        S* dst = dother->data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(c.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
+        S* dst =
+            dother->data() +
+            (static_cast<std::size_t>(b) * static_cast<std::size_t>(c.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
         for (int k = 0; k < kOtherDim; ++k) dst[k] = gX(k, c.off[static_cast<std::size_t>(b)] + i);
       }
     }
@@ -579,7 +597,9 @@ std::vector<S> Actor<S>::intermediate(const std::string& name, int t) const {
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
         const auto col = m.col(static_cast<Eigen::Index>(t) * P + c.off[static_cast<std::size_t>(b)] + i);
-        for (std::size_t f = 0; f < F; ++f) out[(static_cast<std::size_t>(b) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) * F + f] = col(static_cast<Eigen::Index>(f));
+        for (std::size_t f = 0; f < F; ++f)
+          out[(static_cast<std::size_t>(b) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) * F + f] =
+              col(static_cast<Eigen::Index>(f));
       }
     }
     return out;
@@ -588,7 +608,9 @@ std::vector<S> Actor<S>::intermediate(const std::string& name, int t) const {
     const auto F = static_cast<std::size_t>(m.rows());
     std::vector<S> out(static_cast<std::size_t>(B) * F);
     for (int b = 0; b < B; ++b) {
-      for (std::size_t f = 0; f < F; ++f) out[static_cast<std::size_t>(b) * F + f] = m(static_cast<Eigen::Index>(f), static_cast<Eigen::Index>(t) * B + b);
+      for (std::size_t f = 0; f < F; ++f)
+        out[static_cast<std::size_t>(b) * F + f] =
+            m(static_cast<Eigen::Index>(f), static_cast<Eigen::Index>(t) * B + b);
     }
     return out;
   };
@@ -606,7 +628,9 @@ std::vector<S> Actor<S>::intermediate(const std::string& name, int t) const {
   if (name == "fc2") return per_sample(c.f_s);
   if (name == "out_v") return per_sample(c.out_v);
   if (name == "att") {
-    std::vector<S> out(static_cast<std::size_t>(B) * static_cast<std::size_t>(H) * static_cast<std::size_t>(N) * static_cast<std::size_t>(N), S(0));
+    std::vector<S> out(static_cast<std::size_t>(B) * static_cast<std::size_t>(H) * static_cast<std::size_t>(N) *
+                           static_cast<std::size_t>(N),
+                       S(0));
     const S* as = c.att_s.data() + static_cast<std::size_t>(t) * c.natt;
     for (int b = 0; b < B; ++b) {
       const int n = c.len[static_cast<std::size_t>(b)];
@@ -614,8 +638,13 @@ std::vector<S> Actor<S>::intermediate(const std::string& name, int t) const {
       for (int h = 0; h < H; ++h) {
         for (int i = 0; i < n; ++i) {
           for (int j = 0; j <= i; ++j) {
-            out[((static_cast<std::size_t>(b) * static_cast<std::size_t>(H) + static_cast<std::size_t>(h)) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) * static_cast<std::size_t>(N) + static_cast<std::size_t>(j)] =
-                as[c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri + static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2 + static_cast<std::size_t>(j)];
+            out[((static_cast<std::size_t>(b) * static_cast<std::size_t>(H) + static_cast<std::size_t>(h)) *
+                     static_cast<std::size_t>(N) +
+                 static_cast<std::size_t>(i)) *
+                    static_cast<std::size_t>(N) +
+                static_cast<std::size_t>(j)] =
+                as[c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri +
+                   static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2 + static_cast<std::size_t>(j)];
           }
         }
       }

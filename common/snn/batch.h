@@ -9,9 +9,9 @@ template <class S>
 struct Batch {
   int B = 0;
   int N_max = 0;
-  std::vector<S> host;      // [B, 4]
-  std::vector<S> other;     // [B, N_max, 7]; rows i >= lengths[b] are padding and are never read
-  std::vector<int> lengths; // [B], 0 <= lengths[b] <= N_max
+  std::vector<S> host;       // [B, 4]
+  std::vector<S> other;      // [B, N_max, 7]; rows i >= lengths[b] are padding and are never read
+  std::vector<int> lengths;  // [B], 0 <= lengths[b] <= N_max
 
   // Throws InputError when the sizes disagree or a length is out of range; `what` names the source.
   void check(const std::string& what = "batch") const;

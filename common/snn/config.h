@@ -8,15 +8,15 @@ inline constexpr int kHostDim = 4;   // s = [d_g, phi, v_pref, r]
 inline constexpr int kOtherDim = 7;  // one other agent's state
 
 struct ActorConfig {
-  int emb = 512;          // E
-  int heads = 8;          // H
-  int head_dim = 128;     // Dh (attention inner width I = H * Dh)
-  int mlp_hidden = 512;   // M
-  int atf = 512;          // A
-  int host_hidden = 32;   // O
-  int fc2 = 256;          // F
-  int n_actions = 11;     // K
-  int T = 3;              // time steps per decision
+  int emb = 512;                  // E
+  int heads = 8;                  // H
+  int head_dim = 128;             // Dh (attention inner width I = H * Dh)
+  int mlp_hidden = 512;           // M
+  int atf = 512;                  // A
+  int host_hidden = 32;           // O
+  int fc2 = 256;                  // F
+  int n_actions = 11;             // K
+  int T = 3;                      // time steps per decision
   bool freeze_spike_mlp = false;  // true: mlp1/mlp2 get gradients but are never updated (reference defect 6.8.1)
   double gate_bias = 2.0;         // initial b_g of both gating units
 
@@ -28,8 +28,8 @@ struct CriticConfig {
   int heads = 8;
   int head_dim = 128;
   int mlp_hidden = 512;
-  int fc1 = 256;   // C1
-  int fc2 = 128;   // C2
+  int fc1 = 256;  // C1
+  int fc2 = 128;  // C2
   double gate_bias = 2.0;
   double ln_eps = 1e-5;
 

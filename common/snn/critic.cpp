@@ -243,13 +243,16 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   c.X.resize(kOtherDim, P);
   for (int b = 0; b < B; ++b) {
     for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
-      const S* src = batch.other.data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(batch.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
+      const S* src = batch.other.data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(batch.N_max) +
+                                           static_cast<std::size_t>(i)) *
+                                              kOtherDim;
       for (int k = 0; k < kOtherDim; ++k) c.X(k, c.off[static_cast<std::size_t>(b)] + i) = src[k];
     }
   }
   c.Hst.resize(kHostDim, B);
   for (int b = 0; b < B; ++b) {
-    for (int k = 0; k < kHostDim; ++k) c.Hst(k, b) = batch.host[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)];
+    for (int k = 0; k < kHostDim; ++k)
+      c.Hst(k, b) = batch.host[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)];
   }
   const S eps = static_cast<S>(cfg_.ln_eps);
 
@@ -272,7 +275,8 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
     const std::size_t tri = static_cast<std::size_t>(n) * static_cast<std::size_t>(n + 1) / 2;
     for (int h = 0; h < H; ++h) {
       for (int i = 0; i < n; ++i) {
-        S* p = c.prob.data() + c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri + static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2;
+        S* p = c.prob.data() + c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri +
+               static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2;
         const auto qi = c.q_o.col(o + i).segment(h * Dh, Dh);
         S mx = -std::numeric_limits<S>::infinity();
         for (int j = 0; j <= i; ++j) {
@@ -308,7 +312,9 @@ void Critic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   c.pooled.setZero(E, B);
   for (int b = 0; b < B; ++b) {
     const int n = c.len[static_cast<std::size_t>(b)];
-    if (n > 0) c.pooled.col(b) = detail::row_sums(c.gc2.o.middleCols(c.off[static_cast<std::size_t>(b)], n)) * (S(1) / static_cast<S>(n));
+    if (n > 0)
+      c.pooled.col(b) =
+          detail::row_sums(c.gc2.o.middleCols(c.off[static_cast<std::size_t>(b)], n)) * (S(1) / static_cast<S>(n));
   }
   c.v1.resize(cfg_.fc1, B);
   detail::linear(ps_, c.fc1, c.pooled, c.v1);
@@ -392,7 +398,8 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
     gp.resize(static_cast<std::size_t>(n));
     for (int h = 0; h < H; ++h) {
       for (int i = 0; i < n; ++i) {
-        const S* p = c.prob.data() + c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri + static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2;
+        const S* p = c.prob.data() + c.att_off[static_cast<std::size_t>(b)] + static_cast<std::size_t>(h) * tri +
+                     static_cast<std::size_t>(i) * static_cast<std::size_t>(i + 1) / 2;
         const auto gui = gu.col(o + i).segment(h * Dh, Dh);
         S dot = S(0);
         for (int j = 0; j <= i; ++j) {
@@ -420,7 +427,8 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
   if (dhost != nullptr) {
     dhost->assign(static_cast<std::size_t>(B) * kHostDim, S(0));
     for (int b = 0; b < B; ++b) {
-      for (int k = 0; k < kHostDim; ++k) (*dhost)[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)] = gcat(k, b);
+      for (int k = 0; k < kHostDim; ++k)
+        (*dhost)[static_cast<std::size_t>(b) * kHostDim + static_cast<std::size_t>(k)] = gcat(k, b);
     }
   }
   if (dother != nullptr) {
@@ -429,7 +437,9 @@ void Critic<S>::backward(const std::vector<S>& dvalue, std::vector<S>* dhost, st
     dother->assign(static_cast<std::size_t>(B) * static_cast<std::size_t>(c.N_max) * kOtherDim, S(0));
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < c.len[static_cast<std::size_t>(b)]; ++i) {
-        S* dst = dother->data() + (static_cast<std::size_t>(b) * static_cast<std::size_t>(c.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
+        S* dst =
+            dother->data() +
+            (static_cast<std::size_t>(b) * static_cast<std::size_t>(c.N_max) + static_cast<std::size_t>(i)) * kOtherDim;
         for (int k = 0; k < kOtherDim; ++k) dst[k] = gX(k, c.off[static_cast<std::size_t>(b)] + i);
       }
     }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "snn/actor.h"
 #include "snn/ppo.h"
 
 namespace casrl::snn {
@@ -102,6 +103,7 @@ struct FastActor::Impl {
   TLayer embed, vproj, proj, mlp1, mlp2, atf, host, fc2, out;
   TGate g1, g2;
   bool loaded = false;
+  std::unique_ptr<Actor<float>> dense;  // the training forward, for Mode::kDense
 
   // Scratch, grown on demand (no per-call allocation once warm).
   std::vector<float> ce, e_v, e_s, v_v, v_s, u, a1_v, a1_s, o1, m1_v, m1_s, m2_v, m2_s, o2;
@@ -145,7 +147,9 @@ struct FastActor::Impl {
   }
 };
 
-FastActor::FastActor(const ActorConfig& cfg) : cfg_(cfg), impl_(std::make_unique<Impl>()) { validate(cfg_); }
+FastActor::FastActor(const ActorConfig& cfg, Mode mode) : cfg_(cfg), mode_(mode), impl_(std::make_unique<Impl>()) {
+  validate(cfg_);
+}
 FastActor::~FastActor() = default;
 FastActor::FastActor(FastActor&&) noexcept = default;
 FastActor& FastActor::operator=(FastActor&&) noexcept = default;
@@ -165,6 +169,10 @@ void FastActor::load(const ParamSet<float>& ps) {
   m.host.load(ps, "actor.host", true);
   m.fc2.load(ps, "actor.fc2", true);
   m.out.load(ps, "actor.out", true);
+  if (mode_ != Mode::kSparse) {
+    if (!m.dense) m.dense = std::make_unique<Actor<float>>(cfg_);
+    m.dense->params().copy_values_from(ps);
+  }
   m.loaded = true;
 }
 
@@ -172,9 +180,13 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   Impl& m = *impl_;
   if (!m.loaded) throw Error("FastActor::logits called before load()");
   batch.check("actor input");
+  const int P = batch.positions();
+  if (mode_ == Mode::kDense || (mode_ == Mode::kAuto && P >= 32 && cfg_.emb <= 128)) {
+    m.dense->forward(batch, out);
+    return;
+  }
   const int T = cfg_.T, E = cfg_.emb, I = cfg_.inner(), M = cfg_.mlp_hidden;
   const int A = cfg_.atf, O = cfg_.host_hidden, F = cfg_.fc2, K = cfg_.n_actions, B = batch.B;
-  const int P = batch.positions();
   const auto sz = [](int a, int b) { return static_cast<std::size_t>(a) * static_cast<std::size_t>(b); };
   for (auto* v : {&m.ce, &m.e_v, &m.e_s, &m.a1_v, &m.a1_s, &m.o1, &m.m2_v, &m.m2_s, &m.o2}) v->resize(sz(P, E));
   for (auto* v : {&m.v_v, &m.v_s, &m.u}) v->resize(sz(P, I));
@@ -189,7 +201,9 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   if (m.idx_e.size() < static_cast<std::size_t>(P)) m.idx_e.resize(static_cast<std::size_t>(P));
   std::vector<int>& off = m.off;
   off.assign(static_cast<std::size_t>(B) + 1, 0);
-  for (int b = 0; b < B; ++b) off[static_cast<std::size_t>(b) + 1] = off[static_cast<std::size_t>(b)] + batch.lengths[static_cast<std::size_t>(b)];
+  for (int b = 0; b < B; ++b)
+    off[static_cast<std::size_t>(b) + 1] =
+        off[static_cast<std::size_t>(b)] + batch.lengths[static_cast<std::size_t>(b)];
 
   // Constant currents.
   for (int b = 0; b < B; ++b) {
@@ -266,7 +280,8 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       m.out.init(m.cur.data());
       m.out.add_rows(m.ia, m.cur.data());
       float* ov = m.out_v.data() + sz(b, K);
-      for (int k = 0; k < K; ++k) ov[k] = first ? m.cur[static_cast<std::size_t>(k)] : m.cur[static_cast<std::size_t>(k)] + 0.5F * ov[k];
+      for (int k = 0; k < K; ++k)
+        ov[k] = first ? m.cur[static_cast<std::size_t>(k)] : m.cur[static_cast<std::size_t>(k)] + 0.5F * ov[k];
     }
   }
   out.assign(m.out_v.begin(), m.out_v.begin() + static_cast<std::ptrdiff_t>(sz(B, K)));

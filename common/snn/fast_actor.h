@@ -15,7 +15,13 @@ namespace casrl::snn {
 
 class FastActor {
  public:
-  explicit FastActor(const ActorConfig& cfg);
+  // kSparse: row sums per position (best for one decision and for wide layers). kDense: the training forward's
+  // batched GEMMs (bitwise equal to Actor<float>::forward; best for many positions at narrow widths).
+  // kAuto picks dense when there are >= 32 valid positions and emb <= 128 (measured: cpu preset, 90 positions,
+  // dense 0.73 ms vs sparse 0.89 ms; paper preset sparse wins at every batch size tried).
+  enum class Mode { kAuto, kSparse, kDense };
+
+  explicit FastActor(const ActorConfig& cfg, Mode mode = Mode::kAuto);
   ~FastActor();
   FastActor(FastActor&&) noexcept;
   FastActor& operator=(FastActor&&) noexcept;
@@ -34,6 +40,7 @@ class FastActor {
 
  private:
   ActorConfig cfg_;
+  Mode mode_;
   std::unique_ptr<Impl> impl_;
 };
 

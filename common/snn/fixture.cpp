@@ -119,7 +119,9 @@ class Fixture {
 FixtureConfig read_config(const Fixture& f) {
   FixtureConfig c;
   const auto& a = f.node("config.actor");
-  auto ai = [&](const char* k) { return f.integer(f.child(a, k, std::string("config.actor.") + k), std::string("config.actor.") + k); };
+  auto ai = [&](const char* k) {
+    return f.integer(f.child(a, k, std::string("config.actor.") + k), std::string("config.actor.") + k);
+  };
   c.actor.emb = ai("emb");
   c.actor.heads = ai("heads");
   c.actor.head_dim = ai("head_dim");
@@ -131,7 +133,9 @@ FixtureConfig read_config(const Fixture& f) {
   c.actor.T = ai("T");
   if (f.has(a, "gru_bias")) c.actor.gate_bias = f.num(a.at("gru_bias"), "config.actor.gru_bias");
   const auto& cr = f.node("config.critic");
-  auto ci = [&](const char* k) { return f.integer(f.child(cr, k, std::string("config.critic.") + k), std::string("config.critic.") + k); };
+  auto ci = [&](const char* k) {
+    return f.integer(f.child(cr, k, std::string("config.critic.") + k), std::string("config.critic.") + k);
+  };
   c.critic.emb = ci("emb");
   c.critic.heads = ci("heads");
   c.critic.head_dim = ci("head_dim");
@@ -193,7 +197,8 @@ CheckLine compare_summary(const Fixture& f, const std::string& name, const json&
   std::vector<int> rshape;
   for (const auto& d : f.child(s, "shape", where + ".shape")) rshape.push_back(d.get<int>());
   if (rshape != shape) {
-    throw InputError(f.file() + ": '" + where + ".shape' is " + shape_string(rshape) + ", the network has " + shape_string(shape));
+    throw InputError(f.file() + ": '" + where + ".shape' is " + shape_string(rshape) + ", the network has " +
+                     shape_string(shape));
   }
   double sum = 0, sum_abs = 0, l2 = 0, max_abs = 0;
   for (S v : g) {
@@ -216,7 +221,8 @@ CheckLine compare_summary(const Fixture& f, const std::string& name, const json&
                          rel(max_abs, r_max, r_max)});
   const auto& idx = f.child(s, "sample_index", where + ".sample_index");
   const auto& val = f.child(s, "sample_value", where + ".sample_value");
-  if (idx.size() != val.size()) throw InputError(f.file() + ": '" + where + "' sample_index and sample_value differ in length");
+  if (idx.size() != val.size())
+    throw InputError(f.file() + ": '" + where + "' sample_index and sample_value differ in length");
   for (std::size_t k = 0; k < idx.size(); ++k) {
     const auto i = idx[k].get<std::size_t>();
     if (i >= g.size()) throw InputError(f.file() + ": '" + where + ".sample_index' out of range");
@@ -274,8 +280,8 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
     std::vector<int> shape;
     for (const auto& d : f.child(shapes, name, "param_shapes." + name)) shape.push_back(d.get<int>());
     if (shape != p->shape) {
-      throw InputError(f.file() + ": 'param_shapes." + name + "' is " + shape_string(shape) +
-                       " but the config gives " + shape_string(p->shape));
+      throw InputError(f.file() + ": 'param_shapes." + name + "' is " + shape_string(shape) + " but the config gives " +
+                       shape_string(p->shape));
     }
     ++listed;
   }
@@ -307,7 +313,8 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
     for (const auto& jn : order) {
       const std::string name = jn.get<std::string>();
       const auto& b = f.child(init, name, "generator.init." + name);
-      if (!b.is_array() || b.size() != 2) throw InputError(f.file() + ": 'generator.init." + name + "' is not [lo, hi]");
+      if (!b.is_array() || b.size() != 2)
+        throw InputError(f.file() + ": 'generator.init." + name + "' is not [lo, hi]");
       fill_uniform(param(name), rng, b[0].get<double>(), b[1].get<double>());
     }
   }
@@ -348,7 +355,10 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
     std::vector<char> m(static_cast<std::size_t>(B) * static_cast<std::size_t>(N) * static_cast<std::size_t>(F), 0);
     for (int b = 0; b < B; ++b) {
       for (int i = 0; i < batch.lengths[static_cast<std::size_t>(b)]; ++i) {
-        for (int k = 0; k < F; ++k) m[(static_cast<std::size_t>(b) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) * static_cast<std::size_t>(F) + static_cast<std::size_t>(k)] = 1;
+        for (int k = 0; k < F; ++k)
+          m[(static_cast<std::size_t>(b) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) *
+                static_cast<std::size_t>(F) +
+            static_cast<std::size_t>(k)] = 1;
       }
     }
     return m;
@@ -397,11 +407,18 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
       throw InputError(f.file() + ": 'intermediates.steps' must have T entries");
     }
     const int E = cfg.actor.emb, I = cfg.actor.inner(), H = cfg.actor.heads;
-    std::vector<char> att_mask(static_cast<std::size_t>(B) * static_cast<std::size_t>(H) * static_cast<std::size_t>(N) * static_cast<std::size_t>(N), 0);
+    std::vector<char> att_mask(static_cast<std::size_t>(B) * static_cast<std::size_t>(H) * static_cast<std::size_t>(N) *
+                                   static_cast<std::size_t>(N),
+                               0);
     for (int b = 0; b < B; ++b) {
       for (int h = 0; h < H; ++h) {
         for (int i = 0; i < batch.lengths[static_cast<std::size_t>(b)]; ++i) {
-          for (int j = 0; j <= i; ++j) att_mask[((static_cast<std::size_t>(b) * static_cast<std::size_t>(H) + static_cast<std::size_t>(h)) * static_cast<std::size_t>(N) + static_cast<std::size_t>(i)) * static_cast<std::size_t>(N) + static_cast<std::size_t>(j)] = 1;
+          for (int j = 0; j <= i; ++j)
+            att_mask[((static_cast<std::size_t>(b) * static_cast<std::size_t>(H) + static_cast<std::size_t>(h)) *
+                          static_cast<std::size_t>(N) +
+                      static_cast<std::size_t>(i)) *
+                         static_cast<std::size_t>(N) +
+                     static_cast<std::size_t>(j)] = 1;
         }
       }
     }
@@ -433,9 +450,11 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
         if (!f.has(st, it.name)) continue;
         const auto ref = f.tensor(st.at(it.name), where);
         if (ref.shape != it.shape) {
-          throw InputError(f.file() + ": '" + where + "' has shape " + shape_string(ref.shape) + ", expected " + shape_string(it.shape));
+          throw InputError(f.file() + ": '" + where + "' has shape " + shape_string(ref.shape) + ", expected " +
+                           shape_string(it.shape));
         }
-        add(compare("intermediates.t" + std::to_string(t) + "." + it.name, actor.intermediate(it.name, t), ref.data, it.mask, tol));
+        add(compare("intermediates.t" + std::to_string(t) + "." + it.name, actor.intermediate(it.name, t), ref.data,
+                    it.mask, tol));
       }
     }
   }
@@ -490,13 +509,13 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
     std::vector<int> actions;
     for (double a : acts.data) actions.push_back(static_cast<int>(a));
     const auto res = ppo_objective(cast<S>(rl.data), K, actions, cast<S>(f.tensor_shaped("ppo.old_logp", {B}).data),
-                                   cast<S>(f.tensor_shaped("ppo.adv", {B}).data), cast<S>(f.tensor_shaped("ppo.ret", {B}).data),
-                                   cast<S>(rv.data), coefs);
+                                   cast<S>(f.tensor_shaped("ppo.adv", {B}).data),
+                                   cast<S>(f.tensor_shaped("ppo.ret", {B}).data), cast<S>(rv.data), coefs);
     cmp("ppo.ratio", res.ratio, {B});
     for (const char* k : {"policy_loss", "value_loss", "entropy", "total"}) {
       const std::string key = std::string("ppo.") + k;
       const double r = f.num(f.node(key), key);
-      const double ours = static_cast<double>(std::string(k) == "policy_loss" ? res.policy_loss
+      const double ours = static_cast<double>(std::string(k) == "policy_loss"  ? res.policy_loss
                                               : std::string(k) == "value_loss" ? res.value_loss
                                               : std::string(k) == "entropy"    ? res.entropy
                                                                                : res.total);

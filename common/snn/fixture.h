@@ -11,10 +11,10 @@
 namespace casrl::snn {
 
 struct CheckLine {
-  std::string name;       // e.g. "outputs.logits", "grads.actor.enc.kv.weight", "intermediates.t1.att"
-  double error = 0.0;     // max |ours - ref| / max |ref| (absolute when the reference is all zero)
-  double ref_scale = 0.0; // max |ref|
-  std::size_t count = 0;  // values compared
+  std::string name;        // e.g. "outputs.logits", "grads.actor.enc.kv.weight", "intermediates.t1.att"
+  double error = 0.0;      // max |ours - ref| / max |ref| (absolute when the reference is all zero)
+  double ref_scale = 0.0;  // max |ref|
+  std::size_t count = 0;   // values compared
   bool pass = true;
 };
 

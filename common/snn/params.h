@@ -65,8 +65,8 @@ class ParamSet {
 };
 
 // Versioned binary parameter file: magic "CASRLPRM", u32 version, u32 scalar bytes, u64 tensor count, per tensor
-// (u32 name length, name, u32 rank, u32 dims..., data as little-endian scalars), then FNV-1a 64 over every byte before it.
-// Saving is atomic (casrl::write_file_atomic). Loading checks the checksum first, then that every tensor of `into`
+// (u32 name length, name, u32 rank, u32 dims..., data as little-endian scalars), then FNV-1a 64 over every byte before
+// it. Saving is atomic (casrl::write_file_atomic). Loading checks the checksum first, then that every tensor of `into`
 // is present with the same shape; throws InputError naming the file and the tensor. Values are converted to S.
 template <class S>
 void save_params(const std::filesystem::path& path, const std::vector<const ParamSet<S>*>& sets);

@@ -84,8 +84,8 @@ PpoResult<S> ppo_objective(const std::vector<S>& logits, int K, const std::vecto
                            const std::vector<S>& old_logp, const std::vector<S>& adv, const std::vector<S>& ret,
                            const std::vector<S>& value, const PpoCoefs& coefs) {
   const std::size_t B = actions.size();
-  if (logits.size() != B * static_cast<std::size_t>(K) || old_logp.size() != B || adv.size() != B ||
-      ret.size() != B || value.size() != B) {
+  if (logits.size() != B * static_cast<std::size_t>(K) || old_logp.size() != B || adv.size() != B || ret.size() != B ||
+      value.size() != B) {
     throw Error("ppo_objective: inconsistent batch sizes");
   }
   const auto lp = log_softmax(logits, K);
@@ -192,16 +192,16 @@ double clip_grad_norm(const std::vector<ParamSet<S>*>& sets, double max_norm) {
   return norm;
 }
 
-#define CASRL_SNN_PPO_INST(S)                                                                                      \
-  template std::vector<S> log_softmax(const std::vector<S>&, int);                                                 \
-  template std::vector<S> softmax(const std::vector<S>&, int);                                                     \
-  template std::vector<S> entropy(const std::vector<S>&, int);                                                     \
-  template int sample_categorical(const S*, int, SplitMix64&);                                                     \
-  template int argmax(const S*, int);                                                                              \
-  template PpoResult<S> ppo_objective(const std::vector<S>&, int, const std::vector<int>&, const std::vector<S>&,  \
-                                      const std::vector<S>&, const std::vector<S>&, const std::vector<S>&,         \
-                                      const PpoCoefs&);                                                            \
-  template class Adam<S>;                                                                                          \
+#define CASRL_SNN_PPO_INST(S)                                                                                     \
+  template std::vector<S> log_softmax(const std::vector<S>&, int);                                                \
+  template std::vector<S> softmax(const std::vector<S>&, int);                                                    \
+  template std::vector<S> entropy(const std::vector<S>&, int);                                                    \
+  template int sample_categorical(const S*, int, SplitMix64&);                                                    \
+  template int argmax(const S*, int);                                                                             \
+  template PpoResult<S> ppo_objective(const std::vector<S>&, int, const std::vector<int>&, const std::vector<S>&, \
+                                      const std::vector<S>&, const std::vector<S>&, const std::vector<S>&,        \
+                                      const PpoCoefs&);                                                           \
+  template class Adam<S>;                                                                                         \
   template double clip_grad_norm(const std::vector<ParamSet<S>*>&, double);
 CASRL_SNN_PPO_INST(float)
 CASRL_SNN_PPO_INST(double)

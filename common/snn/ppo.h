@@ -24,13 +24,13 @@ int argmax(const S* v, int K);
 
 struct PpoCoefs {
   double clip = 0.2;
-  double value_coef = 1.0;    // spec §7.1 default; the fixture uses 20
+  double value_coef = 1.0;  // spec §7.1 default; the fixture uses 20
   double entropy_coef = 0.02;
 };
 
 template <class S>
 struct PpoResult {
-  std::vector<S> ratio;        // [B]
+  std::vector<S> ratio;  // [B]
   S policy_loss{}, value_loss{}, entropy{}, total{};
   std::vector<S> grad_logits;  // [B, K] d total / d logits
   std::vector<S> grad_value;   // [B]    d total / d value

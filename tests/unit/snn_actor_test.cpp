@@ -90,9 +90,11 @@ TEST_CASE("snn: actor outputs and gradients do not depend on padding", "[snn][ac
   for (int b = 0; b < 5; ++b) {
     for (int i = 0; i < 9; ++i) {
       for (int k = 0; k < 7; ++k) {
-        const auto dst = (static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k);
+        const auto dst =
+            (static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k);
         wide.other[dst] = i < batch.lengths[static_cast<std::size_t>(b)]
-                              ? batch.other[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]
+                              ? batch.other[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 +
+                                            static_cast<std::size_t>(k)]
                               : 1e3 * rng.uniform(-1.0, 1.0);
       }
     }
@@ -106,11 +108,14 @@ TEST_CASE("snn: actor outputs and gradients do not depend on padding", "[snn][ac
   for (int b = 0; b < 5; ++b) {
     for (int i = 0; i < 9; ++i) {
       for (int k = 0; k < 7; ++k) {
-        const double g = do2[(static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)];
+        const double g =
+            do2[(static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)];
         if (i >= batch.lengths[static_cast<std::size_t>(b)]) {
           REQUIRE(g == 0.0);
         } else {
-          REQUIRE(g == do1[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]);
+          REQUIRE(
+              g ==
+              do1[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]);
         }
       }
     }
@@ -138,7 +143,9 @@ TEST_CASE("snn: a sample's logits do not depend on the rest of the batch", "[snn
     one.other.assign(batch.other.begin() + b * 35, batch.other.begin() + b * 35 + 35);
     std::vector<double> l;
     a.forward(one, l);
-    for (int k = 0; k < cfg.n_actions; ++k) CHECK(l[static_cast<std::size_t>(k)] == Approx(all[static_cast<std::size_t>(b * cfg.n_actions + k)]).margin(1e-12));
+    for (int k = 0; k < cfg.n_actions; ++k)
+      CHECK(l[static_cast<std::size_t>(k)] ==
+            Approx(all[static_cast<std::size_t>(b * cfg.n_actions + k)]).margin(1e-12));
   }
 }
 
@@ -186,25 +193,29 @@ TEST_CASE("snn: spike counts cover every layer with consistent slots", "[snn][ac
 }
 
 TEST_CASE("snn: fast path gives the training forward's probabilities", "[snn][actor][fast]") {
+  using Mode = casrl::snn::FastActor::Mode;
   for (const auto& cfg : {small_config(), casrl::snn::actor_preset("cpu")}) {
     for (std::uint64_t seed : {21ULL, 22ULL, 23ULL}) {
-      Actor<float> a(cfg);
-      SplitMix64 rng(seed);
-      a.init(rng);
-      casrl::snn::FastActor fast(cfg);
-      fast.load(a.params());
-      for (int rep = 0; rep < 3; ++rep) {
-        const auto batch = snn_test::random_batch<float>(rng, 7, 9);
-        std::vector<float> logits, pf;
-        a.forward(batch, logits);
-        const auto pt = casrl::snn::softmax(logits, cfg.n_actions);
-        fast.probs(batch, pf);
-        REQUIRE(pf.size() == pt.size());
-        for (int b = 0; b < batch.B; ++b) {
-          const float* x = pt.data() + b * cfg.n_actions;
-          const float* y = pf.data() + b * cfg.n_actions;
-          CHECK(casrl::snn::argmax(x, cfg.n_actions) == casrl::snn::argmax(y, cfg.n_actions));
-          for (int k = 0; k < cfg.n_actions; ++k) REQUIRE(std::abs(x[k] - y[k]) <= 1e-6F);
+      for (Mode mode : {Mode::kSparse, Mode::kDense, Mode::kAuto}) {
+        Actor<float> a(cfg);
+        SplitMix64 rng(seed);
+        a.init(rng);
+        casrl::snn::FastActor fast(cfg, mode);
+        fast.load(a.params());
+        for (int rep = 0; rep < 3; ++rep) {
+          const auto batch = snn_test::random_batch<float>(rng, 7, 9);
+          std::vector<float> logits, pf;
+          a.forward(batch, logits);
+          const auto pt = casrl::snn::softmax(logits, cfg.n_actions);
+          fast.probs(batch, pf);
+          REQUIRE(pf.size() == pt.size());
+          for (int b = 0; b < batch.B; ++b) {
+            const float* x = pt.data() + b * cfg.n_actions;
+            const float* y = pf.data() + b * cfg.n_actions;
+            CHECK(casrl::snn::argmax(x, cfg.n_actions) == casrl::snn::argmax(y, cfg.n_actions));
+            for (int k = 0; k < cfg.n_actions; ++k) REQUIRE(std::abs(x[k] - y[k]) <= 1e-6F);
+          }
+          if (mode == Mode::kDense) CHECK(pf == pt);  // the same computation: bit for bit
         }
       }
     }

@@ -38,10 +38,10 @@ bool has_line(const casrl::snn::CheckReport& r, const std::string& prefix) {
 TEST_CASE("snn: shared fixture matches in double", "[snn][fixture]") {
   const auto r = casrl::snn::check_fixture<double>(kFixture, 1e-9);
   // Every group of the file is covered.
-  for (const char* g : {"outputs.logits", "outputs.value", "outputs.spike_counts.att", "intermediates.t2.att",
-                        "intermediates.t0.o2", "grads.actor.enc.q.weight", "grads.actor.enc.mlp1.weight",
-                        "grads.critic.enc.ln1.weight", "grads.input.actor.other", "grads.input.critic.other",
-                        "ppo.grad_logits", "ppo.total"}) {
+  for (const char* g :
+       {"outputs.logits", "outputs.value", "outputs.spike_counts.att", "intermediates.t2.att", "intermediates.t0.o2",
+        "grads.actor.enc.q.weight", "grads.actor.enc.mlp1.weight", "grads.critic.enc.ln1.weight",
+        "grads.input.actor.other", "grads.input.critic.other", "ppo.grad_logits", "ppo.total"}) {
     INFO(g);
     CHECK(has_line(r, g));
   }
@@ -97,7 +97,11 @@ TEST_CASE("snn: fixture with regenerated weights (explicit_params false) checks 
       l2 += d * d;
       mx = std::max(mx, std::abs(d));
     }
-    summ[name] = {{"shape", g["shape"]}, {"sum", sum}, {"sum_abs", sum_abs}, {"l2", std::sqrt(l2)}, {"max_abs", mx},
+    summ[name] = {{"shape", g["shape"]},
+                  {"sum", sum},
+                  {"sum_abs", sum_abs},
+                  {"l2", std::sqrt(l2)},
+                  {"max_abs", mx},
                   {"sample_index", {0, g["data"].size() - 1}},
                   {"sample_value", {g["data"][0], g["data"][g["data"].size() - 1]}}};
     j["grads"].erase(name);
@@ -121,7 +125,8 @@ TEST_CASE("snn: bad fixture files give InputError naming file and key", "[snn][f
   CHECK_THROWS_AS(casrl::snn::check_fixture<double>(dir / "does_not_exist.json", 1e-9), casrl::InputError);
   const auto bad = dir / "casrl_snn_bad.json";
   casrl::write_file_atomic(bad, "{ not json");
-  CHECK_THROWS_WITH(casrl::snn::check_fixture<double>(bad, 1e-9), Catch::Contains("bad JSON") && Catch::Contains(bad.string()));
+  CHECK_THROWS_WITH(casrl::snn::check_fixture<double>(bad, 1e-9),
+                    Catch::Contains("bad JSON") && Catch::Contains(bad.string()));
   auto j = nlohmann::json::parse(casrl::read_file(kFixture));
   j["outputs"].erase("logits");
   casrl::write_file_atomic(bad, j.dump());
@@ -147,7 +152,7 @@ TEST_CASE("snn: fast path reproduces the fixture's probabilities in float", "[sn
   for (const auto& v : j["inputs"]["host"]["data"]) batch.host.push_back(static_cast<float>(v.get<double>()));
   for (const auto& v : j["inputs"]["other"]["data"]) batch.other.push_back(static_cast<float>(v.get<double>()));
   for (const auto& v : j["inputs"]["lengths"]["data"]) batch.lengths.push_back(v.get<int>());
-  casrl::snn::FastActor fast(cfg.actor);
+  casrl::snn::FastActor fast(cfg.actor, casrl::snn::FastActor::Mode::kSparse);
   fast.load(actor.params());
   std::vector<float> pf, logits;
   fast.probs(batch, pf);
@@ -160,5 +165,6 @@ TEST_CASE("snn: fast path reproduces the fixture's probabilities in float", "[sn
     CHECK(std::abs(static_cast<double>(pf[i]) - ref[i].get<double>()) <= 1e-6);
   }
   const int K = cfg.actor.n_actions;
-  for (int b = 0; b < batch.B; ++b) CHECK(casrl::snn::argmax(pf.data() + b * K, K) == casrl::snn::argmax(pt.data() + b * K, K));
+  for (int b = 0; b < batch.B; ++b)
+    CHECK(casrl::snn::argmax(pf.data() + b * K, K) == casrl::snn::argmax(pt.data() + b * K, K));
 }

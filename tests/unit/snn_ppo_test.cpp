@@ -54,7 +54,9 @@ TEST_CASE("snn: PPO objective gradients match finite differences", "[snn][ppo]")
   for (int b = 0; b < B; ++b) {
     acts[static_cast<std::size_t>(b)] = static_cast<int>(rng.uniform_int(0, K - 1));
     // Old log-probs spread so that some ratios are clipped on each side.
-    old[static_cast<std::size_t>(b)] = log_softmax(logits, K)[static_cast<std::size_t>(b * K + acts[static_cast<std::size_t>(b)])] + rng.uniform(-0.6, 0.6);
+    old[static_cast<std::size_t>(b)] =
+        log_softmax(logits, K)[static_cast<std::size_t>(b * K + acts[static_cast<std::size_t>(b)])] +
+        rng.uniform(-0.6, 0.6);
     adv[static_cast<std::size_t>(b)] = rng.uniform(-1, 1);
     ret[static_cast<std::size_t>(b)] = rng.uniform(-1, 1);
     val[static_cast<std::size_t>(b)] = rng.uniform(-1, 1);
@@ -70,14 +72,18 @@ TEST_CASE("snn: PPO objective gradients match finite differences", "[snn][ppo]")
     auto lp = logits, lm = logits;
     lp[i] += h;
     lm[i] -= h;
-    const double fd = (ppo_objective(lp, K, acts, old, adv, ret, val, c).total - ppo_objective(lm, K, acts, old, adv, ret, val, c).total) / (2 * h);
+    const double fd = (ppo_objective(lp, K, acts, old, adv, ret, val, c).total -
+                       ppo_objective(lm, K, acts, old, adv, ret, val, c).total) /
+                      (2 * h);
     CHECK(r.grad_logits[i] == Approx(fd).margin(1e-8));
   }
   for (std::size_t b = 0; b < val.size(); ++b) {
     auto vp = val, vm = val;
     vp[b] += h;
     vm[b] -= h;
-    const double fd = (ppo_objective(logits, K, acts, old, adv, ret, vp, c).total - ppo_objective(logits, K, acts, old, adv, ret, vm, c).total) / (2 * h);
+    const double fd = (ppo_objective(logits, K, acts, old, adv, ret, vp, c).total -
+                       ppo_objective(logits, K, acts, old, adv, ret, vm, c).total) /
+                      (2 * h);
     CHECK(r.grad_value[b] == Approx(fd).margin(1e-8));
   }
 }

@@ -19,8 +19,8 @@ casrl::snn::Batch<S> random_batch(casrl::SplitMix64& rng, int B, int N_max, int 
     for (int i = 0; i < N_max; ++i) {
       for (int k = 0; k < 7; ++k) {
         const bool pad = i >= b.lengths[static_cast<std::size_t>(s)];
-        b.other[(static_cast<std::size_t>(s) * static_cast<std::size_t>(N_max) + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)] =
-            static_cast<S>(pad ? rng.uniform(-25.0, 25.0) : rng.uniform(-2.0, 2.0));
+        b.other[(static_cast<std::size_t>(s) * static_cast<std::size_t>(N_max) + static_cast<std::size_t>(i)) * 7 +
+                static_cast<std::size_t>(k)] = static_cast<S>(pad ? rng.uniform(-25.0, 25.0) : rng.uniform(-2.0, 2.0));
       }
     }
   }

@@ -35,8 +35,8 @@ void print_report(const snn::CheckReport& r, bool quiet) {
     double worst = 0.0;
     std::size_t n = 0;
   };
-  Group groups[] = {{"outputs.spike_counts"}, {"outputs."}, {"intermediates."}, {"grads.input."},
-                    {"grads."},              {"grad_summaries."}, {"ppo."}};
+  Group groups[] = {{"outputs.spike_counts"}, {"outputs."}, {"intermediates."}, {"grads.input."}, {"grads."},
+                    {"grad_summaries."},      {"ppo."}};
   for (const auto& l : r.lines) {
     for (auto& g : groups) {
       if (l.name.rfind(g.prefix, 0) == 0) {

@@ -95,7 +95,8 @@ template <class S>
 inline void neuron_step(Spike k, S lam, bool first, const S* v_prev, const S* s_prev, const S* c, S* v, S* s,
                         std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
-    const S vv = first ? c[i] : (lam == S(1) ? v_prev[i] * (S(1) - s_prev[i]) : lam * v_prev[i] * (S(1) - s_prev[i])) + c[i];
+    const S vv =
+        first ? c[i] : (lam == S(1) ? v_prev[i] * (S(1) - s_prev[i]) : lam * v_prev[i] * (S(1) - s_prev[i])) + c[i];
     v[i] = vv;
     s[i] = fire(k, vv);
   }
