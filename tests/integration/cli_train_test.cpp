@@ -1,0 +1,95 @@
+// `casrl train`, `ckpt info`, `plot` and `eval --policy ckpt:` end to end, with their errors and exit codes.
+#include <catch2/catch.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kCli = std::string(CASRL_BINARY_DIR) + "/tools/cli/casrl";
+
+struct Result {
+  int code;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  FILE* p = ::popen((kCli + " " + args + " 2>&1").c_str(), "r");
+  REQUIRE(p != nullptr);
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string slurp(const fs::path& p) {
+  std::stringstream ss;
+  ss << std::ifstream(p, std::ios::binary).rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+TEST_CASE("train, inspect, plot and evaluate a checkpoint", "[cli][train]") {
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_train_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const Result t = run("train --preset tiny --updates 4 --run-dir " + dir.string());
+  INFO(t.output);
+  REQUIRE(t.code == 0);
+  CHECK(t.output.find("actor {") != std::string::npos);  // the resolved configuration is printed
+  REQUIRE(fs::exists(dir / "checkpoint.ckpt"));
+  REQUIRE(fs::exists(dir / "config.txt"));
+  REQUIRE(fs::exists(dir / "train_log.csv"));
+
+  const Result info = run("ckpt info " + (dir / "checkpoint.ckpt").string());
+  CHECK(info.code == 0);
+  CHECK(info.output.find("update") != std::string::npos);
+
+  const Result plot = run("plot " + dir.string());
+  CHECK(plot.code == 0);
+  CHECK(slurp(dir / "training_curves.svg").rfind("<svg", 0) == 0);
+
+  const Result ev = run("eval --policy ckpt:" + (dir / "checkpoint.ckpt").string() + " --agents 2 --out " +
+                        (dir / "eval").string());
+  INFO(ev.output);
+  CHECK(ev.code == 0);
+  CHECK(ev.output.find("paper CASRL") != std::string::npos);
+  CHECK(fs::exists(dir / "eval" / "ckpt_checkpoint_agents_02.csv"));
+
+  // Training again into the same folder without --resume keeps the checkpoint.
+  const std::string before = slurp(dir / "checkpoint.ckpt");
+  CHECK(run("train --preset tiny --updates 4 --run-dir " + dir.string()).code == 2);
+  CHECK(slurp(dir / "checkpoint.ckpt") == before);
+  // --resume continues from it.
+  CHECK(run("train --preset tiny --updates 6 --resume --run-dir " + dir.string()).code == 0);
+
+  // A corrupt checkpoint is refused with a message naming the file.
+  std::string bytes = slurp(dir / "checkpoint.ckpt");
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x5a);
+  std::ofstream(dir / "bad.ckpt", std::ios::binary) << bytes;
+  const Result bad = run("ckpt info " + (dir / "bad.ckpt").string());
+  CHECK(bad.code == 3);
+  CHECK(bad.output.find("bad.ckpt") != std::string::npos);
+  CHECK(run("eval --policy ckpt:" + (dir / "bad.ckpt").string() + " --agents 2 --out " + (dir / "e2").string()).code == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("bad training configuration is rejected naming the key", "[cli][train]") {
+  const Result r = run("train --preset tiny --set ppo.epoch=3 --run-dir /tmp/casrl_never_created");
+  CHECK(r.code == 2);
+  CHECK(r.output.find("ppo.epoch") != std::string::npos);
+  const Result g = run("train --preset tiny --set ppo.gamma=1.5 --run-dir /tmp/casrl_never_created");
+  CHECK(g.code == 2);
+  CHECK(g.output.find("ppo.gamma") != std::string::npos);
+  CHECK_FALSE(fs::exists("/tmp/casrl_never_created"));
+  CHECK(run("train --preset gpu").code == 2);
+}
