@@ -27,8 +27,6 @@ class SnnPolicy final : public sim::Policy {
 
   std::string name() const override { return "snn:" + actor_->encoder(); }
   void decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) override;
-  // Spike counts of the last decision (for energy reports).
-  std::vector<snn::LayerSpikes> last_spikes() const { return actor_->spike_counts(); }
 
  private:
   std::unique_ptr<snn::ActorNet<float>> owned_;
