@@ -30,23 +30,10 @@ struct EnergyArgs {
 };
 
 std::vector<int> parse_agents(const std::string& s) {
-  std::vector<int> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (item.empty()) continue;
-    std::size_t used = 0;
-    int v = 0;
-    try {
-      v = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != item.size()) throw UsageError(fmt::format("--agents: '{}' is not an integer", item));
+  std::vector<int> out = parse_int_list(s, "--agents");
+  for (int v : out) {
     if (v < 2) throw UsageError(fmt::format("--agents: N must be at least 2, got {}", v));
-    out.push_back(v);
   }
-  if (out.empty()) throw UsageError("--agents: empty list");
   return out;
 }
 

@@ -3,6 +3,8 @@
 // A command reports failure by throwing casrl::Error (or a subclass that sets the exit code).
 #include <CLI/CLI.hpp>
 #include <filesystem>
+#include <string>
+#include <vector>
 
 namespace casrl::cli {
 
@@ -13,6 +15,9 @@ void add_train_command(CLI::App& app);
 void add_ckpt_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
 void add_energy_command(CLI::App& app);
+
+// "2,3,4" -> {2, 3, 4}; UsageError naming `what` for an empty list or an item that is not a non-negative integer.
+std::vector<int> parse_int_list(const std::string& s, const char* what);
 
 // The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
 std::filesystem::path shared_dir();
