@@ -58,10 +58,14 @@ std::string render_case_svg(const Trajectory& traj, const CaseRecord& rec, const
   s += "</g>\n";
   const std::string title = opt.title.empty() ? fmt::format("case {}", rec.case_index) : opt.title;
   s += fmt::format(
-      "<text x=\"{:.4f}\" y=\"{:.4f}\" font-family=\"sans-serif\" font-size=\"{:.4f}\">{} - {} agents - {} - "
-      "{} steps ({:.1f} s); discs every {:.1f} s, X = collision, + = goal</text>\n",
-      x0 + 0.2, -y1 - header_m * 0.35, font, title, n, rec.outcome(), rec.steps, rec.steps * opt.dt_s,
-      opt.disc_every_s);
+      "<text x=\"{:.4f}\" y=\"{:.4f}\" font-family=\"sans-serif\" font-size=\"{:.4f}\">{} | {} agents | {} "
+      "after {} steps ({:.1f} s)</text>\n",
+      x0 + 0.2, -y1 - header_m * 0.6, font, title, n, rec.outcome(), rec.steps, rec.steps * opt.dt_s);
+  s += fmt::format(
+      "<text x=\"{:.4f}\" y=\"{:.4f}\" font-family=\"sans-serif\" font-size=\"{:.4f}\" fill=\"#555\">"
+      "discs every {:.1f} s (strong: final position), numbers at the starts, + in dashed circle = goal, "
+      "red X = collision</text>\n",
+      x0 + 0.2, -y1 - header_m * 0.2, font * 0.9, opt.disc_every_s);
   s += "<g transform=\"scale(1,-1)\">\n";
   const int every = std::max(1, static_cast<int>(std::lround(opt.disc_every_s / opt.dt_s)));
   for (std::size_t i = 0; i < n; ++i) {

@@ -36,14 +36,11 @@ struct EvalArgs {
 };
 
 
-// File-name-safe policy label: "orca", "ckpt:models/x.ckpt" -> "ckpt_x".
-std::string policy_label(const std::string& spec) {
-  if (spec.rfind("ckpt:", 0) == 0) return "ckpt_" + fs::path(spec.substr(5)).stem().string();
-  return spec;
-}
+
+}  // namespace
 
 // --policy: the scripted policies of the eval library, or ckpt:PATH (greedy learned policy, fast path).
-eval::PolicyFactory make_factory(const std::string& spec) {
+eval::PolicyFactory make_policy_factory(const std::string& spec) {
   if (spec.rfind("ckpt:", 0) != 0) return eval::policy_factory(spec);
   auto loaded = std::make_shared<rl::LoadedActor>(rl::load_actor(spec.substr(5)));
   spdlog::info("policy {}: {} actor from update {}", spec, loaded->config.actor().encoder(), loaded->update);
@@ -56,11 +53,18 @@ eval::PolicyFactory make_factory(const std::string& spec) {
   };
 }
 
+std::string policy_file_label(const std::string& spec) {
+  if (spec.rfind("ckpt:", 0) == 0) return "ckpt_" + fs::path(spec.substr(5)).stem().string();
+  return spec;
+}
+
+namespace {
+
 std::string fmt3(double v) { return std::isnan(v) ? "  n/a" : fmt::format("{:.3f}", v); }
 
 void run_eval(const EvalArgs& a) {
   const eval::Protocol protocol = eval::parse_protocol(a.protocol);
-  const eval::PolicyFactory factory = make_factory(a.policy);
+  const eval::PolicyFactory factory = make_policy_factory(a.policy);
   const std::vector<int> ns = parse_int_list(a.agents, "--agents");
   const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
   // Check everything before running anything: every N has its set, and the output folders are writable.
@@ -85,7 +89,7 @@ void run_eval(const EvalArgs& a) {
   ensure_writable_dir(a.out);
   if (!a.svg_dir.empty()) ensure_writable_dir(a.svg_dir);
 
-  const std::string label = policy_label(a.policy);
+  const std::string label = policy_file_label(a.policy);
   const auto method = eval::paper_method_for_policy(a.policy);
   std::string table = fmt::format("policy {} | protocol {} | 500-case sets from {}\n", a.policy, to_string(protocol),
                                   tc_dir.string());

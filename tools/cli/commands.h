@@ -2,6 +2,8 @@
 // Subcommands of the `casrl` CLI. Each cmd_*.cpp defines one add_*_command; main.cpp registers them.
 // A command reports failure by throwing casrl::Error (or a subclass that sets the exit code).
 #include <CLI/CLI.hpp>
+
+#include "eval/harness.h"
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -12,12 +14,18 @@ void add_nn_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_train_command(CLI::App& app);
+void add_demo_command(CLI::App& app);
 void add_ckpt_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
 void add_energy_command(CLI::App& app);
 
 // "2,3,4" -> {2, 3, 4}; UsageError naming `what` for an empty list or an item that is not a non-negative integer.
 std::vector<int> parse_int_list(const std::string& s, const char* what);
+
+// The --policy of eval / demo: "orca", "noncoop", "static" or "ckpt:PATH" (greedy learned policy).
+eval::PolicyFactory make_policy_factory(const std::string& spec);
+// File-name-safe label of a --policy: "orca", "ckpt:models/x.ckpt" -> "ckpt_x".
+std::string policy_file_label(const std::string& spec);
 
 // The shared/ folder (test cases, fixtures): $CASRL_SHARED, else the compile-time default beside the repo.
 std::filesystem::path shared_dir();
