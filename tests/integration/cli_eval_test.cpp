@@ -128,3 +128,14 @@ TEST_CASE("bad protocol and bad agent lists are usage errors", "[cli][eval]") {
   CHECK(run("eval --agents 2,x --out /tmp").code == 2);
   CHECK(run("eval --agents 1 --out /tmp").code == 2);
 }
+
+TEST_CASE("demo draws a formation and rejects unknown ones", "[cli][demo]") {
+  const fs::path out = fresh_dir("demo");
+  const Result r = run("demo --formation swap --agents 4 --policy orca --svg " + out.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(fs::exists(out / "demo_swap_4_orca.svg"));
+  CHECK(run("demo --formation spiral --svg " + out.string()).code == 2);
+  CHECK(run("demo --formation swap --agents 5 --svg " + out.string()).code == 2);
+  fs::remove_all(out);
+}
