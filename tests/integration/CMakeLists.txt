@@ -5,3 +5,4 @@ casrl_add_test(eval_table1_test SOURCES eval_table1_test.cpp LIBS casrl::eval LA
 casrl_add_test(train_test SOURCES train_test.cpp LIBS casrl::rl LABELS integration)
 casrl_add_test(cli_train_test SOURCES cli_train_test.cpp LABELS integration)
 add_dependencies(cli_train_test casrl_cli)
+casrl_add_test(model_regression_test SOURCES model_regression_test.cpp LIBS casrl::rl casrl::eval LABELS integration)
