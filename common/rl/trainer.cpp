@@ -110,6 +110,12 @@ struct Trainer::Impl {
   std::unique_ptr<snn::ActorNet<float>> actor;
   std::unique_ptr<snn::ValueNet<float>> critic;
   std::unique_ptr<Learner> learner;
+  // The rollout acts with its own copy of the networks, refreshed through the WeightSource after every update
+  // (as a DDS worker will); the learner's networks are never touched by acting.
+  std::unique_ptr<snn::ActorNet<float>> rollout_actor;
+  std::unique_ptr<snn::ValueNet<float>> rollout_critic;
+  Weights rollout_weights;
+  std::int64_t rollout_version = -1;
   std::unique_ptr<RolloutCore> rollout;
   std::unique_ptr<ReplayMemory> memory;
   InProcessWeights weights;
@@ -172,9 +178,10 @@ struct Trainer::Impl {
     update = ck.update();
     stats = ck.stats();
     wall_before_s = stats.wall_time_s();
-    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *actor, *critic);
-    rollout->load_state(ck.rollout_state());
     actor->params_changed();
+    publish_and_sync();
+    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *rollout_actor, *rollout_critic);
+    rollout->load_state(ck.rollout_state());
   }
 
   void build() {
@@ -189,7 +196,23 @@ struct Trainer::Impl {
                                         config::critic_config(cfg));
     learner_rng = make_stream(cfg.seed(), {kLearnerStream});
     memory = std::make_unique<ReplayMemory>(static_cast<std::size_t>(cfg.ppo().memory_size()));
-    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *actor, *critic);
+    rollout_actor = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
+    rollout_critic = snn::make_critic<float>(cfg.critic().kind(), config::critic_config(cfg));
+    rollout_weights = Weights{};
+    rollout_version = -1;
+    publish_and_sync();
+    rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *rollout_actor, *rollout_critic);
+  }
+
+  // Publishes the learner's weights as version `update` and brings the rollout's copy up to date.
+  void publish_and_sync() {
+    weights.publish(update, actor->params(), critic->params());
+    if (weights.fetch(rollout_version, rollout_weights)) {
+      rollout_version = rollout_weights.version;
+      rollout_actor->params().copy_values_from(rollout_weights.actor);
+      rollout_critic->params().copy_values_from(rollout_weights.critic);
+      rollout_actor->params_changed();
+    }
   }
 };
 
@@ -254,7 +277,7 @@ TrainSummary Trainer::run() {
     const double omega_g = config::schedule_at(m.cfg.ppo().omega_g(), u);
     const auto tc = Clock::now();
     std::int64_t collected = 0;
-    while (!m.memory->full()) collected += m.rollout->step(*m.memory, omega_g, m.update);
+    while (!m.memory->full()) collected += m.rollout->step(*m.memory, omega_g, m.rollout_version);
     const double collect_s = seconds_since(tc);
     const auto tu = Clock::now();
     const double lr = config::schedule_at(m.cfg.ppo().lr(), u);
@@ -262,7 +285,7 @@ TrainSummary Trainer::run() {
     const double update_s = seconds_since(tu);
     m.memory->clear();
     m.update = u;
-    m.weights.publish(m.update, m.actor->params(), m.critic->params());
+    m.publish_and_sync();
     const EpisodeStats es = m.rollout->take_stats();
     m.stats.set_samples(m.stats.samples() + collected);
     m.stats.set_episodes(m.stats.episodes() + es.agent_episodes);
