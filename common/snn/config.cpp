@@ -7,10 +7,11 @@ namespace casrl::snn {
 ActorConfig actor_preset(const std::string& name) {
   ActorConfig c;
   if (name == "paper") return c;
+  // The widths of the training preset "cpu" (common/config), the ones models/casrl-cpu.ckpt was trained with.
   if (name == "cpu") {
     c.emb = 64;
-    c.heads = 2;
-    c.head_dim = 32;
+    c.heads = 4;
+    c.head_dim = 16;
     c.mlp_hidden = 64;
     c.atf = 64;
     c.host_hidden = 16;
@@ -25,8 +26,8 @@ CriticConfig critic_preset(const std::string& name) {
   if (name == "paper") return c;
   if (name == "cpu") {
     c.emb = 64;
-    c.heads = 2;
-    c.head_dim = 32;
+    c.heads = 4;
+    c.head_dim = 16;
     c.mlp_hidden = 64;
     c.fc1 = 64;
     c.fc2 = 32;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "config/config.h"
+#include "snn/config.h"
 #include "core/error.h"
 #include "core/fs.h"
 
@@ -297,4 +298,26 @@ TEST_CASE("config: config hash ignores bookkeeping fields only", "[config]") {
   CHECK(cfg::config_hash(d) != h);
   CHECK(cfg::config_hash(cfg::preset("paper")) != h);
   CHECK(cfg::hash_string(0x1234).size() == 16);
+}
+
+TEST_CASE("config: the network library's cpu widths are the training preset's", "[config]") {
+  const auto t = cfg::preset("cpu");
+  const casrl::snn::ActorConfig a = cfg::actor_config(t);
+  const casrl::snn::ActorConfig b = casrl::snn::actor_preset("cpu");
+  CHECK(a.emb == b.emb);
+  CHECK(a.heads == b.heads);
+  CHECK(a.head_dim == b.head_dim);
+  CHECK(a.mlp_hidden == b.mlp_hidden);
+  CHECK(a.atf == b.atf);
+  CHECK(a.host_hidden == b.host_hidden);
+  CHECK(a.fc2 == b.fc2);
+  CHECK(a.T == b.T);
+  const casrl::snn::CriticConfig c = cfg::critic_config(t);
+  const casrl::snn::CriticConfig d = casrl::snn::critic_preset("cpu");
+  CHECK(c.emb == d.emb);
+  CHECK(c.heads == d.heads);
+  CHECK(c.head_dim == d.head_dim);
+  CHECK(c.mlp_hidden == d.mlp_hidden);
+  CHECK(c.fc1 == d.fc1);
+  CHECK(c.fc2 == d.fc2);
 }
