@@ -21,11 +21,22 @@ find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+# Fast DDS 2.9 (Debian: libfastrtps-dev, fastddsgen); the IDL is generated at build time.
+find_package(fastcdr REQUIRED)
+find_package(foonathan_memory REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+find_program(FASTDDSGEN fastddsgen REQUIRED)
+# cpp-httplib (Debian: libcpp-httplib-dev, a compiled library) for `casrl monitor --prometheus`.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 enable_testing()
 include(CTest)
 
+add_subdirectory(idl)
 add_subdirectory(common)
+add_subdirectory(learner)
+add_subdirectory(rollout_worker)
 add_subdirectory(tools)
 add_subdirectory(tests)
 if(CASRL_BUILD_BENCH)

@@ -502,6 +502,14 @@ void merge_text(TrainConfig& base, const std::string& text, const std::string& s
 
 void merge_file(TrainConfig& base, const std::string& path) { merge_text(base, read_file(path), path); }
 
+TrainConfig compose(const std::string& preset_name, const std::string& file, const std::vector<std::string>& overrides) {
+  TrainConfig cfg = preset(preset_name);
+  if (!file.empty()) merge_file(cfg, file);
+  for (const auto& o : overrides) apply_override(cfg, o);
+  validate(cfg);
+  return cfg;
+}
+
 void apply_override(TrainConfig& cfg, const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos) {

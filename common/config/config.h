@@ -17,6 +17,9 @@ namespace casrl::config {
 TrainConfig preset(const std::string& name);
 std::vector<std::string> preset_names();
 
+// preset, then the text file (if any), then each "key=value" override; validated.
+TrainConfig compose(const std::string& preset_name, const std::string& file, const std::vector<std::string>& overrides);
+
 // Parses protobuf text format. Unknown fields and bad values throw UsageError "source:line:col: message".
 TrainConfig parse_text(const std::string& text, const std::string& source);
 // Reads and parses a file (InputError when missing / unreadable, UsageError for its contents).

@@ -73,6 +73,13 @@ RolloutCore::RolloutCore(const RolloutConfig& cfg, snn::ActorNet<float>& actor, 
   }
 }
 
+void RolloutCore::set_seed(std::uint64_t seed) {
+  cfg_.seed = seed;
+  for (std::size_t e = 0; e < envs_.size(); ++e) {
+    envs_[e].action_rng = make_stream(cfg_.seed, {cfg_.worker_id, static_cast<std::uint64_t>(e), kActionStream});
+  }
+}
+
 void RolloutCore::reset_env(std::size_t e) {
   Env& env = envs_[e];
   // A fresh, reproducible scenario per (seed, worker, env, episode).

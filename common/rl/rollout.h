@@ -56,6 +56,8 @@ class RolloutCore {
   // Live changes: take effect when each environment starts its next episode.
   void set_scenario(const sim::ScenarioConfig& s) { cfg_.scenario = s; }
   void set_max_others(int m) { cfg_.max_others = m; }
+  // New run seed: the scenario streams of the next episodes and the action streams derive from it.
+  void set_seed(std::uint64_t seed);
   const RolloutConfig& config() const { return cfg_; }
 
   EpisodeStats take_stats();

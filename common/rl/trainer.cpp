@@ -13,7 +13,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/progress.h"
-#include "rl/learner.h"
+#include "rl/learner_core.h"
 #include "rl/snn_policy.h"
 #include "sim/policy.h"
 
@@ -23,42 +23,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr std::uint64_t kInitStream = 11;
-constexpr std::uint64_t kLearnerStream = 12;
 constexpr std::uint64_t kEvalStream = 13;
 
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-PpoParams ppo_params(const config::TrainConfig& c) {
-  PpoParams p;
-  p.epochs = c.ppo().epochs();
-  p.minibatch_size = c.ppo().minibatch_size();
-  p.clip = c.ppo().clip();
-  p.value_coef = c.ppo().value_coef();
-  p.entropy_coef = c.ppo().entropy_coef();
-  p.max_grad_norm = c.ppo().max_grad_norm();
-  p.adam_beta1 = c.ppo().adam_beta1();
-  p.adam_beta2 = c.ppo().adam_beta2();
-  p.adam_eps = c.ppo().adam_eps();
-  return p;
-}
-
-RolloutConfig rollout_config(const config::TrainConfig& c, std::int64_t update) {
-  RolloutConfig r;
-  r.num_envs = c.ppo().num_envs();
-  r.t_train = c.ppo().t_train();
-  r.gamma = c.ppo().gamma();
-  r.gae_lambda = c.ppo().gae_lambda();
-  r.world = config::world_config(c);
-  const int max_agents = config::max_agents_at(c, update);
-  r.scenario = config::scenario_config(c, max_agents);
-  r.max_others = max_agents - 1;
-  r.seed = c.seed();
-  r.worker_id = 0;
-  return r;
-}
 
 }  // namespace
 
@@ -107,9 +76,7 @@ EvalResult evaluate_fixed(snn::ActorNet<float>& actor, const config::TrainConfig
 struct Trainer::Impl {
   config::TrainConfig cfg;
   TrainOptions opt;
-  std::unique_ptr<snn::ActorNet<float>> actor;
-  std::unique_ptr<snn::ValueNet<float>> critic;
-  std::unique_ptr<Learner> learner;
+  std::unique_ptr<LearnerCore> core;
   // The rollout acts with its own copy of the networks, refreshed through the WeightSource after every update
   // (as a DDS worker will); the learner's networks are never touched by acting.
   std::unique_ptr<snn::ActorNet<float>> rollout_actor;
@@ -119,7 +86,6 @@ struct Trainer::Impl {
   std::unique_ptr<RolloutCore> rollout;
   std::unique_ptr<ReplayMemory> memory;
   InProcessWeights weights;
-  SplitMix64 learner_rng{0};
   std::int64_t update = 0;
   config::RunningStats stats;
   double wall_before_s = 0;  // wall time of earlier sessions of this run
@@ -129,20 +95,7 @@ struct Trainer::Impl {
     ck.set_schema_version(config::kCheckpointSchemaVersion);
     *ck.mutable_config() = cfg;
     ck.set_update(update);
-    config::pack_params(actor->params(), ck.mutable_actor());
-    config::pack_params(critic->params(), ck.mutable_critic());
-    auto* adam = ck.mutable_adam();
-    adam->set_step(learner->adam().steps());
-    const auto& m = learner->adam().first_moments();
-    const auto& v = learner->adam().second_moments();
-    for (std::size_t i = 0; i < m.size(); ++i) {
-      const std::vector<int> shape = {static_cast<int>(m[i].size())};
-      config::fill_blob(*adam->add_m(), fmt::format("m{}", i), shape, m[i]);
-      config::fill_blob(*adam->add_v(), fmt::format("v{}", i), shape, v[i]);
-    }
-    auto* rs = ck.add_streams();
-    rs->set_name("learner");
-    rs->set_state(learner_rng.state());
+    core->save(ck);
     *ck.mutable_stats() = stats;
     ck.mutable_stats()->set_wall_time_s(wall_before_s + wall_s);
     ck.set_rollout_state(rollout->save_state());
@@ -164,37 +117,17 @@ struct Trainer::Impl {
     cfg.set_checkpoint_every(every);
     cfg.set_threads(threads);
     build();
-    config::unpack_params(ck.actor(), actor->params(), path.string() + " actor");
-    config::unpack_params(ck.critic(), critic->params(), path.string() + " critic");
-    std::vector<std::vector<float>> m, v;
-    for (int i = 0; i < ck.adam().m_size(); ++i) {
-      m.push_back(config::blob_values(ck.adam().m(i), path.string() + " adam"));
-      v.push_back(config::blob_values(ck.adam().v(i), path.string() + " adam"));
-    }
-    learner->adam().set_state(ck.adam().step(), std::move(m), std::move(v));
-    for (const auto& s : ck.streams()) {
-      if (s.name() == "learner") learner_rng.set_state(s.state());
-    }
+    core->restore(ck, path.string());
     update = ck.update();
     stats = ck.stats();
     wall_before_s = stats.wall_time_s();
-    actor->params_changed();
     publish_and_sync();
     rollout = std::make_unique<RolloutCore>(rollout_config(cfg, update + 1), *rollout_actor, *rollout_critic);
     rollout->load_state(ck.rollout_state());
   }
 
   void build() {
-    actor = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
-    critic = snn::make_critic<float>(cfg.critic().kind(), config::critic_config(cfg));
-    SplitMix64 init = make_stream(cfg.seed(), {kInitStream});
-    actor->init(init);
-    critic->init(init);
-    actor->params_changed();
-    learner = std::make_unique<Learner>(*actor, *critic, ppo_params(cfg), std::max(1, cfg.threads()),
-                                        cfg.actor().encoder(), config::actor_config(cfg), cfg.critic().kind(),
-                                        config::critic_config(cfg));
-    learner_rng = make_stream(cfg.seed(), {kLearnerStream});
+    core = std::make_unique<LearnerCore>(cfg);
     memory = std::make_unique<ReplayMemory>(static_cast<std::size_t>(cfg.ppo().memory_size()));
     rollout_actor = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
     rollout_critic = snn::make_critic<float>(cfg.critic().kind(), config::critic_config(cfg));
@@ -206,7 +139,7 @@ struct Trainer::Impl {
 
   // Publishes the learner's weights as version `update` and brings the rollout's copy up to date.
   void publish_and_sync() {
-    weights.publish(update, actor->params(), critic->params());
+    weights.publish(update, core->actor().params(), core->critic().params());
     if (weights.fetch(rollout_version, rollout_weights)) {
       rollout_version = rollout_weights.version;
       rollout_actor->params().copy_values_from(rollout_weights.actor);
@@ -256,7 +189,7 @@ TrainSummary Trainer::run() {
   TrainSummary summary;
   const int eval_eps = m.cfg.eval_episodes();
   if (eval_eps > 0) {
-    const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, m.update + 1);
+    const EvalResult e = evaluate_fixed(m.core->actor(), m.cfg, eval_eps, m.update + 1);
     summary.eval_goal_rate_first = e.goal_rate;
     summary.eval_reward_first = e.mean_reward;
     summary.eval_goal_rate_last = e.goal_rate;
@@ -281,7 +214,7 @@ TrainSummary Trainer::run() {
     const double collect_s = seconds_since(tc);
     const auto tu = Clock::now();
     const double lr = config::schedule_at(m.cfg.ppo().lr(), u);
-    const UpdateStats us = m.learner->update(*m.memory, lr, m.learner_rng);
+    const UpdateStats us = m.core->update(*m.memory, u);
     const double update_s = seconds_since(tu);
     m.memory->clear();
     m.update = u;
@@ -294,7 +227,7 @@ TrainSummary Trainer::run() {
     m.stats.set_timeouts(m.stats.timeouts() + es.timeouts);
     double eval_goal = NAN, eval_reward = NAN;
     if (eval_eps > 0 && m.cfg.eval_every() > 0 && m.update % m.cfg.eval_every() == 0) {
-      const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, m.update);
+      const EvalResult e = evaluate_fixed(m.core->actor(), m.cfg, eval_eps, m.update);
       eval_goal = e.goal_rate;
       eval_reward = e.mean_reward;
       summary.eval_goal_rate_last = e.goal_rate;
@@ -336,7 +269,7 @@ TrainSummary Trainer::run() {
   }
   std::fclose(log);
   if (eval_eps > 0) {
-    const EvalResult e = evaluate_fixed(*m.actor, m.cfg, eval_eps, std::max<std::int64_t>(1, m.update));
+    const EvalResult e = evaluate_fixed(m.core->actor(), m.cfg, eval_eps, std::max<std::int64_t>(1, m.update));
     summary.eval_goal_rate_last = e.goal_rate;
     summary.eval_reward_last = e.mean_reward;
   }

@@ -30,3 +30,21 @@ std::vector<int> parse_int_list(const std::string& s, const char* what) {
 }
 
 }  // namespace casrl::cli
+
+namespace casrl::cli {
+
+std::string find_sibling_exe(const std::string& name) {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  const std::filesystem::path dir = self.parent_path();
+  const std::filesystem::path folder = name == "casrl-learner" ? "learner" : "rollout_worker";
+  std::vector<std::filesystem::path> candidates = {dir / name, dir / ".." / ".." / folder / name};
+  for (const auto& c : candidates) {
+    if (std::filesystem::exists(c)) return std::filesystem::weakly_canonical(c).string();
+  }
+  std::string where;
+  for (const auto& c : candidates) where += " " + c.string();
+  throw Error(name + " not found (looked in" + where + "); build it with ./casrl build");
+}
+
+}  // namespace casrl::cli

@@ -38,10 +38,7 @@ struct TrainArgs {
 };
 
 void run_train(const TrainArgs& a) {
-  config::TrainConfig cfg = config::preset(a.preset);
-  if (!a.config_file.empty()) config::merge_file(cfg, a.config_file);
-  for (const auto& o : a.overrides) config::apply_override(cfg, o);
-  config::validate(cfg);
+  const config::TrainConfig cfg = config::compose(a.preset, a.config_file, a.overrides);
   rl::TrainOptions opt;
   opt.run_dir = a.run_dir.empty() ? default_run_dir(a.preset) : a.run_dir;
   opt.updates = a.updates;

@@ -18,6 +18,13 @@ void add_demo_command(CLI::App& app);
 void add_ckpt_command(CLI::App& app);
 void add_plot_command(CLI::App& app);
 void add_energy_command(CLI::App& app);
+void add_fleet_command(CLI::App& app);
+void add_monitor_command(CLI::App& app);
+void add_scenario_command(CLI::App& app);
+
+// Path of a casrl executable built beside this one (casrl-learner, casrl-worker): the same folder, then the
+// build tree's process folders. Throws Error naming the places looked in.
+std::string find_sibling_exe(const std::string& name);
 
 // "2,3,4" -> {2, 3, 4}; UsageError naming `what` for an empty list or an item that is not a non-negative integer.
 std::vector<int> parse_int_list(const std::string& s, const char* what);

@@ -16,7 +16,7 @@ std::filesystem::path shared_dir() {
 }  // namespace casrl::cli
 
 int main(int argc, char** argv) {
-  CLI::App app{"casrl: spiking-neural-network collision avoidance (simulator, evaluation, training)"};
+  CLI::App app{"casrl: spiking-neural-network collision avoidance (simulator, evaluation, training, fleets)"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
   casrl::cli::add_eval_command(app);
@@ -27,6 +27,9 @@ int main(int argc, char** argv) {
   casrl::cli::add_ckpt_command(app);
   casrl::cli::add_plot_command(app);
   casrl::cli::add_energy_command(app);
+  casrl::cli::add_fleet_command(app);
+  casrl::cli::add_monitor_command(app);
+  casrl::cli::add_scenario_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

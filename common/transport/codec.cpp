@@ -1,0 +1,214 @@
+#include "transport/codec.h"
+
+#include <cmath>
+#include <ctime>
+#include <fmt/format.h>
+
+#include "snn/params.h"
+
+namespace casrl::transport {
+
+std::uint64_t fnv1a64(const void* data, std::size_t bytes) { return snn::fnv1a64(data, bytes); }
+
+std::int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+std::string check_command(const wire::ScenarioCommand& c) {
+  const std::string& f = c.family();
+  if (!f.empty() && f != "mixed" && f != "random" && f != "circle" && f != "swap") {
+    return "unknown scenario family '" + f + "' (mixed | random | circle | swap)";
+  }
+  if ((c.min_agents() > 0) != (c.max_agents() > 0)) return "agent range needs both a minimum and a maximum";
+  if (c.min_agents() > 0 && (c.min_agents() < 1 || c.min_agents() > c.max_agents() || c.max_agents() > 16)) {
+    return fmt::format("agent range {}-{} (need 1 <= min <= max <= 16)", c.min_agents(), c.max_agents());
+  }
+  if (c.set_mix()) {
+    const double a = c.mix_noncooperative(), b = c.mix_learning(), d = c.mix_static();
+    if (!std::isfinite(a) || !std::isfinite(b) || !std::isfinite(d) || a < 0 || b <= 0 || d < 0) {
+      return fmt::format("policy mix {}/{}/{} (need non-negative shares and a positive learning share)", a, b, d);
+    }
+  }
+  return {};
+}
+
+void append_segment(const rl::Segment& seg, wire::TrajectoryBatch& out) {
+  out.segments().push_back(seg.env);
+  out.segments().push_back(seg.agent);
+  out.segments().push_back(seg.terminal ? 1U : 0U);
+  out.segments().push_back(static_cast<std::uint32_t>(seg.steps.size()));
+  auto& ints = out.step_ints();
+  auto& vers = out.step_versions();
+  auto& fl = out.step_floats();
+  for (const rl::Transition& t : seg.steps) {
+    ints.push_back(t.n);
+    ints.push_back(t.action);
+    vers.push_back(t.policy_version);
+    fl.insert(fl.end(), t.host.begin(), t.host.end());
+    fl.push_back(t.logp);
+    fl.push_back(t.value);
+    fl.push_back(t.reward);
+    fl.push_back(t.ret);
+    fl.push_back(t.adv);
+    fl.insert(fl.end(), t.other.begin(), t.other.end());
+  }
+}
+
+std::size_t batch_payload_bytes(const wire::TrajectoryBatch& b) {
+  return b.segments().size() * 4 + b.step_ints().size() * 4 + b.step_versions().size() * 8 +
+         b.step_floats().size() * 4 + b.scenario_id().size() + 64;
+}
+
+void clear_batch(wire::TrajectoryBatch& b) {
+  b.segments().clear();
+  b.step_ints().clear();
+  b.step_versions().clear();
+  b.step_floats().clear();
+}
+
+const char* to_string(Reject r) {
+  switch (r) {
+    case Reject::kNone:
+      return "accepted";
+    case Reject::kMalformed:
+      return "malformed";
+    case Reject::kNonFinite:
+      return "non-finite";
+    case Reject::kWrongNet:
+      return "wrong architecture";
+  }
+  return "?";
+}
+
+DecodeResult decode_batch(const wire::TrajectoryBatch& b, const DecodeLimits& lim) {
+  DecodeResult r;
+  auto fail = [&r](Reject why, std::string detail) {
+    r.reject = why;
+    r.detail = std::move(detail);
+    r.segments.clear();
+    r.transitions = 0;
+    return r;
+  };
+  if (lim.net_hash != 0 && b.net_hash() != lim.net_hash) {
+    return fail(Reject::kWrongNet, fmt::format("net hash {:016x}, expected {:016x}", b.net_hash(), lim.net_hash));
+  }
+  const auto& segs = b.segments();
+  const auto& ints = b.step_ints();
+  const auto& vers = b.step_versions();
+  const auto& fl = b.step_floats();
+  if (segs.size() % 4 != 0) return fail(Reject::kMalformed, fmt::format("{} segment fields (not 4 per segment)", segs.size()));
+  // First pass: sizes only (so a hostile count cannot make us allocate).
+  std::size_t steps = 0;
+  for (std::size_t s = 0; s < segs.size(); s += 4) {
+    if (segs[s + 2] > 1) return fail(Reject::kMalformed, fmt::format("segment {} terminal flag {}", s / 4, segs[s + 2]));
+    if (segs[s + 3] == 0) return fail(Reject::kMalformed, fmt::format("segment {} has no steps", s / 4));
+    steps += segs[s + 3];
+    if (steps > vers.size()) break;
+  }
+  if (steps != vers.size() || 2 * steps != ints.size()) {
+    return fail(Reject::kMalformed, fmt::format("segments hold {} steps but {} versions / {} step ints arrived", steps,
+                                                vers.size(), ints.size()));
+  }
+  std::size_t floats = 0;
+  for (std::size_t i = 0; i < steps; ++i) {
+    const std::int32_t n = ints[2 * i];
+    const std::int32_t a = ints[2 * i + 1];
+    if (n < 0 || n > lim.max_others) return fail(Reject::kMalformed, fmt::format("step {}: {} observed others", i, n));
+    if (a < 0 || (lim.num_actions > 0 && a >= lim.num_actions)) {
+      return fail(Reject::kMalformed, fmt::format("step {}: action {} out of range", i, a));
+    }
+    if (vers[i] < 0) return fail(Reject::kMalformed, fmt::format("step {}: policy version {}", i, vers[i]));
+    floats += static_cast<std::size_t>(kStepFloats + kOtherFloats * n);
+  }
+  if (floats != fl.size()) {
+    return fail(Reject::kMalformed, fmt::format("steps need {} floats but {} arrived", floats, fl.size()));
+  }
+  for (std::size_t i = 0; i < fl.size(); ++i) {
+    if (!std::isfinite(fl[i])) return fail(Reject::kNonFinite, fmt::format("float {} is {}", i, fl[i]));
+  }
+  // Second pass: build the segments.
+  r.segments.reserve(segs.size() / 4);
+  std::size_t step = 0, f = 0;
+  for (std::size_t s = 0; s < segs.size(); s += 4) {
+    rl::Segment seg;
+    seg.worker_id = b.worker_id();
+    seg.env = segs[s];
+    seg.agent = segs[s + 1];
+    seg.terminal = segs[s + 2] == 1;
+    seg.steps.resize(segs[s + 3]);
+    for (rl::Transition& t : seg.steps) {
+      t.n = ints[2 * step];
+      t.action = ints[2 * step + 1];
+      t.policy_version = vers[step];
+      for (int k = 0; k < 4; ++k) t.host[static_cast<std::size_t>(k)] = fl[f++];
+      t.logp = fl[f++];
+      t.value = fl[f++];
+      t.reward = fl[f++];
+      t.ret = fl[f++];
+      t.adv = fl[f++];
+      const std::size_t o = static_cast<std::size_t>(kOtherFloats * t.n);
+      t.other.assign(fl.begin() + static_cast<std::ptrdiff_t>(f), fl.begin() + static_cast<std::ptrdiff_t>(f + o));
+      f += o;
+      ++step;
+    }
+    r.transitions += static_cast<std::int64_t>(seg.steps.size());
+    r.segments.push_back(std::move(seg));
+  }
+  return r;
+}
+
+void encode_weights(std::int64_t version, const snn::ParamSet<float>& actor, const snn::ParamSet<float>& critic,
+                    std::uint64_t learner_session, std::uint64_t net_hash, std::uint64_t config_hash,
+                    wire::PolicyWeights& out) {
+  out.version(version);
+  out.learner_session(learner_session);
+  out.net_hash(net_hash);
+  out.config_hash(config_hash);
+  out.actor_count(static_cast<std::uint32_t>(actor.count()));
+  out.critic_count(static_cast<std::uint32_t>(critic.count()));
+  auto& p = out.params();
+  p.resize(actor.count() + critic.count());  // reused capacity: no fresh allocation per version
+  std::size_t i = 0;
+  for (const auto* set : {&actor, &critic}) {
+    for (const auto& t : set->all()) {
+      std::copy(t.value.begin(), t.value.end(), p.begin() + static_cast<std::ptrdiff_t>(i));
+      i += t.value.size();
+    }
+  }
+  out.checksum(fnv1a64(p.data(), p.size() * sizeof(float)));
+  out.send_time_ns(monotonic_ns());
+}
+
+std::string decode_weights(const wire::PolicyWeights& in, std::uint64_t expect_net_hash, rl::Weights& into) {
+  if (expect_net_hash != 0 && in.net_hash() != expect_net_hash) {
+    return fmt::format("weights v{} are for another architecture (net hash {:016x}, this process {:016x})",
+                       in.version(), in.net_hash(), expect_net_hash);
+  }
+  if (in.actor_count() != into.actor.count() || in.critic_count() != into.critic.count() ||
+      in.params().size() != into.actor.count() + into.critic.count()) {
+    return fmt::format("weights v{}: {} + {} values ({} sent), expected {} + {}", in.version(), in.actor_count(),
+                       in.critic_count(), in.params().size(), into.actor.count(), into.critic.count());
+  }
+  const auto& p = in.params();
+  if (fnv1a64(p.data(), p.size() * sizeof(float)) != in.checksum()) {
+    return fmt::format("weights v{}: checksum mismatch", in.version());
+  }
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (!std::isfinite(p[i])) return fmt::format("weights v{}: value {} is {}", in.version(), i, p[i]);
+  }
+  if (in.version() < 0) return fmt::format("weights version {} is negative", in.version());
+  std::size_t i = 0;
+  for (auto* set : {&into.actor, &into.critic}) {
+    for (auto& t : set->all()) {
+      std::copy(p.begin() + static_cast<std::ptrdiff_t>(i), p.begin() + static_cast<std::ptrdiff_t>(i + t.value.size()),
+                t.value.begin());
+      i += t.value.size();
+    }
+  }
+  into.version = in.version();
+  return {};
+}
+
+}  // namespace casrl::transport

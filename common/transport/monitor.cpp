@@ -1,0 +1,156 @@
+#include "transport/monitor.h"
+
+#include <fmt/format.h>
+
+#include <numeric>
+
+namespace casrl::transport {
+
+FleetObserver::FleetObserver(Participant& p, double lost_after_s) : lost_after_s_(lost_after_s) {
+  stats_reader_ = std::make_unique<Reader<wire::LearnerStats>>(p, Topic::kLearnerStats, [this](wire::LearnerStats& s) {
+    std::lock_guard<std::mutex> lock(mu_);
+    learner_ = s;
+    learner_seen_ = Clock::now();
+  });
+  status_reader_ = std::make_unique<Reader<wire::WorkerStatus>>(p, Topic::kWorkerStatus, [this](wire::WorkerStatus& s) {
+    std::lock_guard<std::mutex> lock(mu_);
+    workers_[s.worker_id()] = {s, Clock::now()};
+  });
+}
+
+FleetObserver::~FleetObserver() {
+  status_reader_.reset();
+  stats_reader_.reset();
+}
+
+int FleetObserver::matched_learners() const { return stats_reader_->matched(); }
+
+FleetSnapshot FleetObserver::snapshot() const {
+  FleetSnapshot out;
+  const auto now = Clock::now();
+  std::lock_guard<std::mutex> lock(mu_);
+  out.learner = learner_;
+  if (learner_) {
+    out.learner_silent_s = std::chrono::duration<double>(now - learner_seen_).count();
+    out.learner_lost = out.learner_silent_s > lost_after_s_;
+  }
+  for (const auto& [id, sw] : workers_) {
+    WorkerView v;
+    v.status = sw.first;
+    v.silent_s = std::chrono::duration<double>(now - sw.second).count();
+    v.lost = v.silent_s > lost_after_s_;
+    out.workers.emplace(id, std::move(v));
+  }
+  return out;
+}
+
+namespace {
+std::uint64_t total_dropped(const wire::LearnerStats& l) {
+  return l.dropped_malformed() + l.dropped_nonfinite() + l.dropped_wrong_net() + l.dropped_unknown_version() +
+         l.dropped_stale() + l.dropped_overflow();
+}
+}  // namespace
+
+std::string render_text(const FleetSnapshot& s) {
+  std::string o;
+  if (!s.learner) {
+    o += "learner   (no stats received yet)\n";
+  } else {
+    const wire::LearnerStats& l = *s.learner;
+    const std::string target = l.target_updates() > 0 ? fmt::format("/{}", l.target_updates()) : std::string();
+    o += fmt::format("learner   {}{} | update {}{} | {:.0f} samples/s in | {:.2f} updates/s | update {:.3f} s | "
+                     "wall {:.0f} s\n",
+                     l.state(), s.learner_lost ? fmt::format(" (LOST, silent {:.0f} s)", s.learner_silent_s) : "",
+                     l.update(), target, l.samples_per_s(), l.updates_per_s(), l.update_s(), l.wall_s());
+    std::string hist;
+    for (std::size_t i = 0; i < l.lag_hist().size(); ++i) {
+      hist += fmt::format("{}{}{}:{}", i ? " " : "", i, i + 1 == l.lag_hist().size() ? "+" : "", l.lag_hist()[i]);
+    }
+    o += fmt::format("          queue {} | memory {}/{} | batches {} | lag mean {:.2f} max {} (bound {}) | lag {}\n",
+                     l.queue_depth(), l.memory_fill(), l.memory_size(), l.batches_received(), l.lag_mean(),
+                     l.lag_max(), l.max_policy_lag(), hist);
+    o += fmt::format("          dropped {}: malformed {} non-finite {} wrong-net {} unknown-version {} stale {} "
+                     "overflow {} | matched writers {}\n",
+                     total_dropped(l), l.dropped_malformed(), l.dropped_nonfinite(), l.dropped_wrong_net(),
+                     l.dropped_unknown_version(), l.dropped_stale(), l.dropped_overflow(), l.matched_workers());
+  }
+  o += fmt::format("{:>6}  {:<20} {:>8} {:>10} {:>8} {:>9} {:>8}  {}\n", "worker", "state", "version", "steps/s",
+                   "batches", "goal", "last hb", "scenario");
+  for (const auto& [id, w] : s.workers) {
+    const wire::WorkerStatus& st = w.status;
+    o += fmt::format("{:>6}  {:<20} {:>8} {:>10.0f} {:>8} {:>9.3f} {:>7.1f}s  {}\n", id,
+                     w.lost ? std::string("LOST") : st.state(), st.policy_version(), w.lost ? 0.0 : st.steps_per_s(),
+                     st.batches_sent(), st.goal_rate(), w.silent_s, st.scenario_id());
+  }
+  if (s.workers.empty()) o += "        (no worker heartbeats yet)\n";
+  return o;
+}
+
+std::string render_prometheus(const FleetSnapshot& s) {
+  std::string o;
+  auto metric = [&o](const char* name, const char* type, const char* help) {
+    o += fmt::format("# HELP {} {}\n# TYPE {} {}\n", name, help, name, type);
+  };
+  if (s.learner) {
+    const wire::LearnerStats& l = *s.learner;
+    metric("casrl_learner_up", "gauge", "1 while the learner's stats keep arriving");
+    o += fmt::format("casrl_learner_up {}\n", s.learner_lost ? 0 : 1);
+    metric("casrl_learner_update", "counter", "PPO updates done (= policy version)");
+    o += fmt::format("casrl_learner_update {}\n", l.update());
+    metric("casrl_learner_samples_per_second", "gauge", "Transitions consumed by updates per second");
+    o += fmt::format("casrl_learner_samples_per_second {}\n", l.samples_per_s());
+    metric("casrl_learner_updates_per_second", "gauge", "Updates per second");
+    o += fmt::format("casrl_learner_updates_per_second {}\n", l.updates_per_s());
+    metric("casrl_learner_update_seconds", "gauge", "Duration of the last update");
+    o += fmt::format("casrl_learner_update_seconds {}\n", l.update_s());
+    metric("casrl_learner_queue_depth", "gauge", "Transitions received and not yet in the replay memory");
+    o += fmt::format("casrl_learner_queue_depth {}\n", l.queue_depth());
+    metric("casrl_learner_samples_total", "counter", "Transitions consumed in this learner session");
+    o += fmt::format("casrl_learner_samples_total {}\n", l.samples_total());
+    metric("casrl_learner_batches_received_total", "counter", "Trajectory batches received");
+    o += fmt::format("casrl_learner_batches_received_total {}\n", l.batches_received());
+    metric("casrl_learner_policy_lag_mean", "gauge", "Mean policy lag of the last update's memory");
+    o += fmt::format("casrl_learner_policy_lag_mean {}\n", l.lag_mean());
+    metric("casrl_learner_policy_lag_transitions_total", "counter", "Accepted transitions by policy lag");
+    for (std::size_t i = 0; i < l.lag_hist().size(); ++i) {
+      o += fmt::format("casrl_learner_policy_lag_transitions_total{{lag=\"{}{}\"}} {}\n", i,
+                       i + 1 == l.lag_hist().size() ? "+" : "", l.lag_hist()[i]);
+    }
+    metric("casrl_learner_dropped_total", "counter", "Dropped trajectory data by reason");
+    const std::pair<const char*, std::uint64_t> reasons[] = {
+        {"malformed", l.dropped_malformed()},   {"non_finite", l.dropped_nonfinite()},
+        {"wrong_net", l.dropped_wrong_net()},   {"unknown_version", l.dropped_unknown_version()},
+        {"stale", l.dropped_stale()},           {"overflow", l.dropped_overflow()}};
+    for (const auto& [r, v] : reasons) o += fmt::format("casrl_learner_dropped_total{{reason=\"{}\"}} {}\n", r, v);
+    metric("casrl_learner_live_workers", "gauge", "Workers with a recent heartbeat (learner's view)");
+    o += fmt::format("casrl_learner_live_workers {}\n", l.live_workers().size());
+    metric("casrl_learner_lost_workers", "gauge", "Workers whose heartbeat stopped (learner's view)");
+    o += fmt::format("casrl_learner_lost_workers {}\n", l.lost_workers().size());
+  }
+  metric("casrl_worker_up", "gauge", "1 while the worker's heartbeat keeps arriving");
+  for (const auto& [id, w] : s.workers) o += fmt::format("casrl_worker_up{{worker=\"{}\"}} {}\n", id, w.lost ? 0 : 1);
+  metric("casrl_worker_policy_version", "gauge", "Policy version the worker acts with");
+  for (const auto& [id, w] : s.workers) {
+    o += fmt::format("casrl_worker_policy_version{{worker=\"{}\"}} {}\n", id, w.status.policy_version());
+  }
+  metric("casrl_worker_steps_per_second", "gauge", "Learning-agent decisions per second");
+  for (const auto& [id, w] : s.workers) {
+    o += fmt::format("casrl_worker_steps_per_second{{worker=\"{}\"}} {}\n", id, w.lost ? 0.0 : w.status.steps_per_s());
+  }
+  metric("casrl_worker_heartbeat_age_seconds", "gauge", "Seconds since the worker's last heartbeat");
+  for (const auto& [id, w] : s.workers) {
+    o += fmt::format("casrl_worker_heartbeat_age_seconds{{worker=\"{}\"}} {:.3f}\n", id, w.silent_s);
+  }
+  metric("casrl_worker_info", "gauge", "Worker scenario and state as labels");
+  for (const auto& [id, w] : s.workers) {
+    std::string sc = w.status.scenario_id();
+    for (char& c : sc) {
+      if (c == '"' || c == '\\' || c == '\n') c = '_';
+    }
+    o += fmt::format("casrl_worker_info{{worker=\"{}\",state=\"{}\",scenario=\"{}\"}} 1\n", id,
+                     w.lost ? "lost" : w.status.state(), sc);
+  }
+  return o;
+}
+
+}  // namespace casrl::transport

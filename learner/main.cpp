@@ -1,0 +1,57 @@
+// casrl-learner: the PPO/STBP learner behind DDS (see learner_service.h).
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "config/config.h"
+#include "core/error.h"
+#include "core/signals.h"
+#include "learner_service.h"
+#include "transport/dds.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"casrl-learner: PPO/STBP learner fed by rollout workers over DDS"};
+  std::string preset = "cpu", config_file;
+  std::vector<std::string> overrides;
+  int domain = -1;
+  casrl::learner::LearnerOptions opt;
+  std::string run_dir = "runs/fleet";
+  app.add_option("--preset", preset, "paper | cpu | tiny")->capture_default_str();
+  app.add_option("--config", config_file, "Protobuf text file applied on top of the preset");
+  app.add_option("--set", overrides, "Override a key, e.g. --set ppo.epochs=4 (repeatable)");
+  app.add_option("--run-dir", run_dir, "Folder for config.txt, learner_log.csv, checkpoint.ckpt (resumed if present)")
+      ->capture_default_str();
+  app.add_option("--domain", domain, "DDS domain (default $CASRL_DOMAIN, else 0)");
+  app.add_option("--updates", opt.updates, "Stop at this update count (default: the configuration's)");
+  app.add_option("--minutes", opt.minutes, "Also stop after this wall time");
+  app.add_option("--max-policy-lag", opt.max_policy_lag, "Drop transitions older than this many versions")
+      ->capture_default_str();
+  app.add_option("--worker-timeout", opt.worker_timeout_s, "Seconds without a heartbeat before a worker is lost")
+      ->capture_default_str();
+  app.add_option("--queue", opt.queue_transitions, "Intake queue bound in transitions (default 4 x memory size)");
+  app.add_option("--prefetch", opt.prefetch,
+                 "Extra per-worker quotas collected while an update runs (0: on-policy like casrl train)")
+      ->capture_default_str();
+  bool unlimited = false;
+  app.add_flag("--no-flow-control", unlimited, "Let workers collect without limit (surplus is dropped)");
+  bool quiet = false;
+  app.add_flag("--no-progress", quiet, "No progress line");
+  try {
+    app.parse(argc, argv);
+    const casrl::config::TrainConfig cfg = casrl::config::compose(preset, config_file, overrides);
+    if (opt.max_policy_lag < 0) throw casrl::UsageError("--max-policy-lag must be >= 0");
+    opt.run_dir = run_dir;
+    opt.domain = casrl::transport::resolve_domain(domain);
+    opt.progress = !quiet;
+    opt.flow_control = !unlimited;
+    if (opt.prefetch < 0 || opt.prefetch > 8) throw casrl::UsageError("--prefetch must be in [0, 8]");
+    opt.stop = &casrl::install_stop_handlers();
+    const auto s = casrl::learner::run_learner(cfg, opt);
+    spdlog::info("learner stopped at update {} ({} samples consumed in {:.1f} s)", s.update, s.samples, s.wall_s);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : casrl::kExitUsage;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return casrl::exit_code_for(e);
+  }
+  return 0;
+}

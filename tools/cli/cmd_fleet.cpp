@@ -1,0 +1,179 @@
+// `casrl fleet up`: one learner and K workers on this machine (child processes, logs in the run folder), gated on
+// DDS matching, one progress view, Ctrl-C forwarded (learner checkpoints, workers flush), everything reaped.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <csignal>
+#include <ctime>
+#include <thread>
+
+#include "commands.h"
+#include "config/config.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "core/progress.h"
+#include "core/signals.h"
+#include "core/subprocess.h"
+#include "transport/dds.h"
+#include "transport/monitor.h"
+
+namespace casrl::cli {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct FleetArgs {
+  int workers = 2;
+  std::string preset = "cpu";
+  std::string config_file;
+  std::vector<std::string> overrides;
+  std::string run_dir;
+  std::int64_t updates = -1;
+  double minutes = 0;
+  int domain = -1;
+  int max_policy_lag = 4;
+  double discovery_timeout_s = 60;
+};
+
+std::string utc_stamp() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", &tm);
+  return buf;
+}
+
+void run_fleet(const FleetArgs& a) {
+  if (a.workers < 1 || a.workers > 64) throw UsageError("--workers must be in [1, 64]");
+  // Validate the configuration here, so a typo fails before any process starts.
+  const config::TrainConfig cfg = config::compose(a.preset, a.config_file, a.overrides);
+  const int domain = transport::resolve_domain(a.domain);
+  const std::filesystem::path run_dir = a.run_dir.empty() ? "runs/fleet-" + a.preset + "-" + utc_stamp() : a.run_dir;
+  ensure_writable_dir(run_dir);
+  const std::string learner_exe = find_sibling_exe("casrl-learner");
+  const std::string worker_exe = find_sibling_exe("casrl-worker");
+  std::vector<std::string> common = {"--preset", a.preset, "--domain", std::to_string(domain), "--no-progress"};
+  if (!a.config_file.empty()) common.insert(common.end(), {"--config", a.config_file});
+  for (const auto& o : a.overrides) common.insert(common.end(), {"--set", o});
+
+  std::atomic<bool>& stop = install_stop_handlers();
+  transport::Participant participant({domain}, "casrl-fleet");
+  transport::FleetObserver observer(participant);
+
+  std::vector<std::string> largs = {learner_exe, "--run-dir", run_dir.string(), "--max-policy-lag",
+                                    std::to_string(a.max_policy_lag)};
+  largs.insert(largs.end(), common.begin(), common.end());
+  if (a.updates >= 0) largs.insert(largs.end(), {"--updates", std::to_string(a.updates)});
+  if (a.minutes > 0) largs.insert(largs.end(), {"--minutes", fmt::format("{}", a.minutes)});
+  const auto t0 = Clock::now();
+  Subprocess learner(largs, run_dir / "learner.log");
+  std::vector<Subprocess> workers;
+  // The configuration's environments are shared out (worker i gets its part), so K workers together step as
+  // many scenarios as `casrl train` does, and segments span as many policy versions.
+  const int envs = cfg.ppo().num_envs();
+  for (int i = 1; i <= a.workers; ++i) {
+    const int mine = std::max(1, envs / a.workers + (i <= envs % a.workers ? 1 : 0));
+    std::vector<std::string> wargs = {worker_exe, "--id", std::to_string(i), "--envs", std::to_string(mine)};
+    wargs.insert(wargs.end(), common.begin(), common.end());
+    workers.emplace_back(wargs, run_dir / fmt::format("worker-{}.log", i));
+  }
+  spdlog::info("fleet: learner (pid {}) and {} workers on DDS domain {}; logs and checkpoint in {}", learner.pid(),
+               a.workers, domain, run_dir.string());
+
+  // Gate on DDS matching (the learner sees every worker's trajectory writer; every worker holds weights), never on
+  // sleeps.
+  const bool up = transport::wait_until(
+      [&] {
+        if (!learner.running()) return true;
+        const transport::FleetSnapshot s = observer.snapshot();
+        if (!s.learner || static_cast<int>(s.learner->matched_workers()) < a.workers) return false;
+        int running = 0;
+        for (const auto& [id, w] : s.workers) running += (!w.lost && w.status.policy_version() >= 0) ? 1 : 0;
+        return running >= a.workers;
+      },
+      a.discovery_timeout_s, &stop);
+  if (!learner.running() && !exited_ok(learner.status().value_or(1))) {
+    throw Error("the learner exited during start-up (" + describe_status(learner.status().value_or(0)) + "); see " +
+                (run_dir / "learner.log").string());
+  }
+  if (up && learner.running()) {
+    spdlog::info("fleet up: learner matched {} workers in {:.1f} s", a.workers,
+                 std::chrono::duration<double>(Clock::now() - t0).count());
+  } else if (!stop.load()) {
+    spdlog::warn("fleet: not every worker matched within {:.0f} s; continuing (see `casrl monitor`)",
+                 a.discovery_timeout_s);
+  }
+
+  const std::int64_t target = a.updates >= 0 ? a.updates : cfg.updates();
+  Progress progress("fleet", target > 0 ? target : 0, "updates");
+  std::int64_t shown = -1, first_update = -1;
+  std::vector<bool> reported(workers.size(), false);
+  while (!stop.load() && learner.running()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    for (std::size_t i = 0; i < workers.size(); ++i) {
+      if (!reported[i] && !workers[i].running()) {
+        reported[i] = true;
+        spdlog::warn("worker {} ended ({}); see {}", i + 1, describe_status(workers[i].status().value_or(0)),
+                     workers[i].log_file().string());
+      }
+    }
+    const transport::FleetSnapshot s = observer.snapshot();
+    if (!s.learner) continue;
+    const wire::LearnerStats& l = *s.learner;
+    if (first_update < 0) {
+      first_update = l.update();
+      shown = l.update();
+    }
+    int live = 0;
+    std::int64_t vmin = -1;
+    for (const auto& [id, w] : s.workers) {
+      if (w.lost) continue;
+      ++live;
+      vmin = vmin < 0 ? w.status.policy_version() : std::min(vmin, w.status.policy_version());
+    }
+    const std::int64_t done = l.update() - shown;
+    shown = l.update();
+    progress.tick(done, fmt::format("update {} | {:.0f} samples/s | update {:.2f} s | lag {:.2f} | queue {} | "
+                                    "workers {}/{} (oldest v{}) | dropped stale {} overflow {}",
+                                    l.update(), l.samples_per_s(), l.update_s(), l.lag_mean(), l.queue_depth(), live,
+                                    a.workers, vmin, l.dropped_stale(), l.dropped_overflow()));
+  }
+  if (stop.load()) spdlog::info("fleet: stopping (signal {}); the learner writes its checkpoint", stop_signal());
+  // Learner first (it checkpoints on SIGTERM), then the workers.
+  const int ls = learner.running() ? learner.stop(120.0) : learner.status().value_or(0);
+  for (auto& w : workers) w.stop(10.0);
+  progress.finish(fmt::format("learner {}", describe_status(ls)));
+  const transport::FleetSnapshot s = observer.snapshot();
+  fmt::print("fleet down: learner {}; update {}; checkpoint {}\n", describe_status(ls),
+             s.learner ? s.learner->update() : -1, (run_dir / "checkpoint.ckpt").string());
+  if (!exited_ok(ls) && !stop.load()) {
+    throw Error("the learner ended with " + describe_status(ls) + "; see " + (run_dir / "learner.log").string());
+  }
+}
+
+}  // namespace
+
+void add_fleet_command(CLI::App& app) {
+  CLI::App* fleet = app.add_subcommand("fleet", "Run a distributed training fleet (learner + workers over DDS)");
+  fleet->require_subcommand(1);
+  auto args = std::make_shared<FleetArgs>();
+  CLI::App* up = fleet->add_subcommand("up", "Start one learner and K workers on this machine until done or Ctrl-C");
+  up->add_option("--workers", args->workers, "Rollout worker processes")->capture_default_str();
+  up->add_option("--preset", args->preset, "paper | cpu | tiny")->capture_default_str();
+  up->add_option("--config", args->config_file, "Protobuf text file applied on top of the preset");
+  up->add_option("--set", args->overrides, "Override a key for every process (repeatable)");
+  up->add_option("--run-dir", args->run_dir, "Learner checkpoint/logs and process logs (default runs/fleet-<preset>-<UTC>)");
+  up->add_option("--updates", args->updates, "Stop at this update count (default: the configuration's)");
+  up->add_option("--minutes", args->minutes, "Also stop after this wall time");
+  up->add_option("--domain", args->domain, "DDS domain (default $CASRL_DOMAIN, else 0)");
+  up->add_option("--max-policy-lag", args->max_policy_lag, "Learner drops transitions older than this many versions")
+      ->capture_default_str();
+  up->add_option("--discovery-timeout", args->discovery_timeout_s, "Seconds to wait for every worker to match")
+      ->capture_default_str();
+  up->callback([args] { run_fleet(*args); });
+}
+
+}  // namespace casrl::cli
