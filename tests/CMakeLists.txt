@@ -4,10 +4,11 @@ include(Catch)
 # Shared read-only data (spec fixtures, test cases) lives beside the repository.
 set(CASRL_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "Path of the shared/ folder")
 
-# casrl_add_test(<name> SOURCES ... LIBS ... [LABELS ...])
-# One executable per unit test file; every TEST_CASE is registered with ctest.
+# casrl_add_test(<name> SOURCES ... LIBS ... [LABELS ...] [LOCK resource])
+# One executable per unit test file; every TEST_CASE is registered with ctest. LOCK serialises the test cases that
+# share a resource (process fleets: the cores and DDS discovery) while other tests still run in parallel.
 function(casrl_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LOCK" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE Catch2::Catch2WithMain ${ARG_LIBS})
   target_compile_definitions(${name} PRIVATE CASRL_SHARED_DIR="${CASRL_SHARED_DIR}"
@@ -17,7 +18,11 @@ function(casrl_add_test name)
   if(ARG_LABELS)
     set(labels ${ARG_LABELS})
   endif()
-  catch_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 30)
+  set(props LABELS "${labels}")
+  if(ARG_LOCK)
+    list(APPEND props RESOURCE_LOCK ${ARG_LOCK})
+  endif()
+  catch_discover_tests(${name} PROPERTIES ${props} DISCOVERY_TIMEOUT 30)
 endfunction()
 
 add_subdirectory(unit)

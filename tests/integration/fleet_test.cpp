@@ -1,0 +1,325 @@
+// Learner and workers as separate processes over DDS on this machine: training advances the workers' policy
+// version; SIGKILLed workers are reported lost and training goes on; a restarted worker acts only with the
+// newest weights; a SIGKILLed learner resumes from its checkpoint and republishes; malformed, non-finite,
+// foreign and stale samples are rejected and counted; scenario commands change a running worker; the fleet
+// launcher trains to a target and leaves a checkpoint.
+#include <casrl.h>
+#include <catch2/catch.hpp>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <csignal>
+#include <limits>
+#include <mutex>
+#include <set>
+
+#include "../support/fleet.h"
+#include "config/checkpoint.h"
+#include "config/config.h"
+#include "rl/learner_core.h"
+#include "transport/codec.h"
+
+using casrl::testing::Fleet;
+namespace fs = std::filesystem;
+namespace wire = casrl::wire;
+namespace transport = casrl::transport;
+
+namespace {
+
+// Each test case its own DDS domain, so nothing leaks between them (or other fleets on this machine).
+constexpr int kDomainBase = 40;
+
+bool has_worker(const std::vector<std::uint32_t>& v, std::uint32_t id) {
+  return std::find(v.begin(), v.end(), id) != v.end();
+}
+
+}  // namespace
+
+TEST_CASE("a learner and two workers over DDS train and the workers' policy version advances", "[fleet]") {
+  Fleet f(kDomainBase + 1, "train");
+  f.start_learner();
+  f.start_worker(1);
+  f.start_worker(2);
+  const bool advanced = f.wait_for(
+      [](const auto& s) { return Fleet::update(s) >= 5 && Fleet::version(s, 1) >= 3 && Fleet::version(s, 2) >= 3; },
+      60);
+  INFO(f.all_logs());
+  REQUIRE(advanced);
+  const auto s = f.snapshot();
+  REQUIRE(s.learner->matched_workers() >= 2);
+  REQUIRE(has_worker(s.learner->live_workers(), 1));
+  REQUIRE(has_worker(s.learner->live_workers(), 2));
+  REQUIRE(s.learner->dropped_malformed() == 0);
+  REQUIRE(s.learner->dropped_nonfinite() == 0);
+  REQUIRE(s.learner->dropped_wrong_net() == 0);
+  std::uint64_t accepted = 0;
+  for (auto n : s.learner->lag_hist()) accepted += n;
+  REQUIRE(accepted >= 5 * 256);  // five memories of the tiny preset
+  REQUIRE(s.learner->samples_total() >= 5 * 256);
+  REQUIRE(s.workers.at(1).status.state() != "waiting for weights");
+
+  // SIGTERM: the learner checkpoints the update it reached and exits 0.
+  f.proc("learner").signal(SIGTERM);
+  const auto st = f.proc("learner").wait(30);
+  REQUIRE(st.has_value());
+  REQUIRE(casrl::exited_ok(*st));
+  const casrl::config::Checkpoint ck = casrl::config::read_checkpoint(f.run_dir() / "checkpoint.ckpt");
+  REQUIRE(ck.update() >= 5);
+  REQUIRE(casrl::testing::slurp(f.run_dir() / "learner_log.csv").find("update,wall_s,samples") == 0);
+}
+
+TEST_CASE("a worker killed with SIGKILL is reported lost while the learner keeps training", "[fleet]") {
+  Fleet f(kDomainBase + 2, "kill-worker");
+  f.start_learner();
+  f.start_worker(1);
+  f.start_worker(2);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::version(s, 1) >= 2 && Fleet::version(s, 2) >= 2; }, 60));
+  f.proc("worker-2").signal(SIGKILL);
+  REQUIRE(f.proc("worker-2").wait(10).has_value());
+  // The learner notices the silent heartbeat (3 s timeout) and goes on with worker 1 alone.
+  const bool lost = f.wait_for(
+      [](const auto& s) { return s.learner && has_worker(s.learner->lost_workers(), 2); }, 20);
+  INFO(f.all_logs());
+  REQUIRE(lost);
+  const std::int64_t u = Fleet::update(f.snapshot());
+  REQUIRE(f.wait_for([u](const auto& s) { return Fleet::update(s) >= u + 5 && Fleet::version(s, 1) >= u + 4; }, 60));
+  REQUIRE(has_worker(f.snapshot().learner->live_workers(), 1));
+  REQUIRE(f.log("learner").find("worker 2 lost") != std::string::npos);
+  REQUIRE(f.proc("learner").running());
+}
+
+TEST_CASE("a restarted worker acts only with the newest weights before it publishes", "[fleet]") {
+  Fleet f(kDomainBase + 3, "restart-worker");
+  // The first batch of every worker session, as seen by a third reader of the trajectory topic.
+  std::mutex mu;
+  std::map<std::uint64_t, std::int64_t> first_min_version;  // worker session -> min step version of its 1st batch
+  std::map<std::uint64_t, std::uint32_t> session_worker;
+  transport::Reader<wire::TrajectoryBatch> tap(f.participant(), transport::Topic::kTrajectories,
+                                               [&](wire::TrajectoryBatch& b) {
+                                                 std::lock_guard<std::mutex> lock(mu);
+                                                 if (first_min_version.count(b.worker_session())) return;
+                                                 std::int64_t m = std::numeric_limits<std::int64_t>::max();
+                                                 for (auto v : b.step_versions()) m = std::min(m, v);
+                                                 first_min_version[b.worker_session()] = m;
+                                                 session_worker[b.worker_session()] = b.worker_id();
+                                               });
+  f.start_learner();
+  f.start_worker(1);
+  f.start_worker(2);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::version(s, 2) >= 3; }, 60));
+  const std::uint64_t old_session = f.snapshot().workers.at(2).status.worker_session();
+  f.proc("worker-2").signal(SIGKILL);
+  REQUIRE(f.proc("worker-2").wait(10).has_value());
+  // Training goes on with worker 1; the learner's version when the new worker starts is the floor.
+  const std::int64_t u0 = Fleet::update(f.snapshot());
+  REQUIRE(f.wait_for([u0](const auto& s) { return Fleet::update(s) >= u0 + 3; }, 60));
+  const std::int64_t floor_version = Fleet::update(f.snapshot());
+  f.start_worker(2);
+  const bool back = f.wait_for(
+      [&](const auto& s) {
+        auto it = s.workers.find(2);
+        return it != s.workers.end() && it->second.status.worker_session() != old_session &&
+               it->second.status.batches_sent() >= 2;
+      },
+      60);
+  INFO(f.all_logs());
+  REQUIRE(back);
+  const std::uint64_t new_session = f.snapshot().workers.at(2).status.worker_session();
+  REQUIRE(casrl::testing::Fleet::version(f.snapshot(), 2) >= floor_version);
+  bool seen = false;
+  REQUIRE(f.wait_for(
+      [&](const auto&) {
+        std::lock_guard<std::mutex> lock(mu);
+        seen = first_min_version.count(new_session) > 0;
+        return seen;
+      },
+      20));
+  std::lock_guard<std::mutex> lock(mu);
+  INFO("first batch of the new session acted with versions >= " << first_min_version[new_session]);
+  REQUIRE(first_min_version[new_session] >= floor_version);
+  REQUIRE(session_worker[new_session] == 2);
+  REQUIRE(f.log("worker-2").find("weights v") < f.log("worker-2").find("acting"));
+}
+
+TEST_CASE("a SIGKILLed learner restarts from its checkpoint and the workers continue with its weights", "[fleet]") {
+  Fleet f(kDomainBase + 4, "restart-learner", {"checkpoint_every=3"});
+  f.start_learner();
+  f.start_worker(1);
+  f.start_worker(2);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 8; }, 60));
+  const std::uint64_t old_session = f.snapshot().learner->learner_session();
+  f.proc("learner").signal(SIGKILL);
+  REQUIRE(f.proc("learner").wait(10).has_value());
+  const casrl::config::Checkpoint ck = casrl::config::read_checkpoint(f.run_dir() / "checkpoint.ckpt");
+  const std::int64_t c = ck.update();
+  REQUIRE(c >= 6);
+  REQUIRE(c % 3 == 0);
+  f.start_learner();
+  const bool resumed = f.wait_for(
+      [&](const auto& s) {
+        return s.learner && s.learner->learner_session() != old_session && Fleet::update(s) >= c + 4 &&
+               Fleet::version(s, 1) >= c + 3 && Fleet::version(s, 2) >= c + 3;
+      },
+      60);
+  INFO(f.all_logs());
+  REQUIRE(resumed);
+  REQUIRE(f.log("learner").find("resumed from") != std::string::npos);
+  REQUIRE(f.log("learner").find("at update " + std::to_string(c)) != std::string::npos);
+  // The workers followed the new session (they held newer versions than the checkpoint before the kill).
+  REQUIRE(f.log("worker-1").find("new learner session") != std::string::npos);
+}
+
+namespace {
+
+// A valid one-segment batch with `steps` steps acted with `version` (n = 1 other agent per step).
+wire::TrajectoryBatch make_batch(std::uint32_t worker, std::uint64_t net, std::int64_t version, int steps,
+                                 std::uint64_t seq) {
+  casrl::rl::Segment seg;
+  seg.worker_id = worker;
+  seg.steps.resize(static_cast<std::size_t>(steps));
+  for (auto& t : seg.steps) {
+    t.host = {0.5f, 0.1f, 0.2f, 0.3f};
+    t.n = 1;
+    t.other.assign(7, 0.25f);
+    t.action = 3;
+    t.logp = -2.3f;
+    t.value = 0.1f;
+    t.reward = 0.01f;
+    t.ret = 0.1f;
+    t.adv = 0.0f;
+    t.policy_version = version;
+  }
+  wire::TrajectoryBatch b;
+  b.worker_id(worker);
+  b.worker_session(777);
+  b.seq(seq);
+  b.net_hash(net);
+  b.scenario_id("injected");
+  transport::append_segment(seg, b);
+  return b;
+}
+
+}  // namespace
+
+TEST_CASE("malformed, non-finite, foreign and stale samples from a test publisher are rejected and counted",
+          "[fleet]") {
+  Fleet f(kDomainBase + 5, "inject");
+  f.start_learner({"--max-policy-lag", "2"});
+  f.start_worker(1);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 6; }, 60));
+  const std::uint64_t net = casrl::rl::net_hash(casrl::config::compose("tiny", "", {}));
+  transport::Writer<wire::TrajectoryBatch> evil(f.participant(), transport::Topic::kTrajectories);
+  REQUIRE(casrl::transport::wait_until([&] { return evil.matched() >= 1; }, 20));
+  const auto before = *f.snapshot().learner;
+
+  std::uint64_t seq = 0;
+  wire::TrajectoryBatch sizes = make_batch(900, net, 1, 5, seq++);
+  sizes.step_floats().pop_back();  // one float short
+  wire::TrajectoryBatch segs = make_batch(900, net, 1, 5, seq++);
+  segs.segments().push_back(7);  // not 4 fields per segment
+  wire::TrajectoryBatch action = make_batch(900, net, 1, 5, seq++);
+  action.step_ints()[1] = 99;  // no such action
+  wire::TrajectoryBatch nan = make_batch(900, net, 1, 5, seq++);
+  nan.step_floats()[3] = std::nanf("");
+  wire::TrajectoryBatch foreign = make_batch(900, net ^ 1, 1, 5, seq++);
+  wire::TrajectoryBatch stale = make_batch(900, net, 0, 7, seq++);         // version 0: lag >= 6 > 2
+  wire::TrajectoryBatch future = make_batch(900, net, 1000000, 11, seq++);  // never published
+  for (auto* b : {&sizes, &segs, &action, &nan, &foreign, &stale, &future}) REQUIRE(evil.write(*b));
+  REQUIRE(evil.wait_acked(10));
+
+  const bool counted = f.wait_for(
+      [&](const auto& s) {
+        const auto& l = *s.learner;
+        return l.dropped_malformed() >= before.dropped_malformed() + 3 &&
+               l.dropped_nonfinite() >= before.dropped_nonfinite() + 1 &&
+               l.dropped_wrong_net() >= before.dropped_wrong_net() + 1 &&
+               l.dropped_stale() >= before.dropped_stale() + 7 &&
+               l.dropped_unknown_version() >= before.dropped_unknown_version() + 11;
+      },
+      20);
+  INFO(f.all_logs());
+  REQUIRE(counted);
+  const auto after = *f.snapshot().learner;
+  REQUIRE(after.dropped_malformed() == before.dropped_malformed() + 3);
+  REQUIRE(after.dropped_nonfinite() == before.dropped_nonfinite() + 1);
+  REQUIRE(after.dropped_wrong_net() == before.dropped_wrong_net() + 1);
+  REQUIRE(after.dropped_unknown_version() == before.dropped_unknown_version() + 11);
+  // The learner is unharmed: it keeps training on the real worker's data.
+  const std::int64_t u = Fleet::update(f.snapshot());
+  REQUIRE(f.wait_for([u](const auto& s) { return Fleet::update(s) >= u + 3; }, 60));
+  REQUIRE(f.proc("learner").running());
+  REQUIRE(f.log("learner").find("malformed trajectory batch from worker 900") != std::string::npos);
+}
+
+TEST_CASE("casrl scenario set changes what a running worker simulates, and only that worker", "[fleet]") {
+  Fleet f(kDomainBase + 6, "scenario");
+  std::mutex mu;
+  std::set<std::pair<std::uint32_t, std::string>> scenarios;  // (worker, scenario_id) seen on trajectories
+  transport::Reader<wire::TrajectoryBatch> tap(f.participant(), transport::Topic::kTrajectories,
+                                               [&](wire::TrajectoryBatch& b) {
+                                                 std::lock_guard<std::mutex> lock(mu);
+                                                 scenarios.emplace(b.worker_id(), b.scenario_id());
+                                               });
+  f.start_learner();
+  f.start_worker(1);
+  f.start_worker(2);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::version(s, 1) >= 1 && Fleet::version(s, 2) >= 1; }, 60));
+  const std::string before1 = f.snapshot().workers.at(1).status.scenario_id();
+  REQUIRE(before1.find("family=mixed") != std::string::npos);
+  auto& cli = f.start("scenario-cli", {casrl::testing::kCliExe, "scenario", "set", "--worker", "2", "--family",
+                                       "circle", "--agents", "3-5", "--mix", "0,1,0", "--seed", "9", "--domain",
+                                       std::to_string(kDomainBase + 6)});
+  const auto st = cli.wait(60);
+  INFO(f.all_logs());
+  REQUIRE(st.has_value());
+  REQUIRE(casrl::exited_ok(*st));
+  const std::string want = "family=circle agents=3-5 mix=0.00/1.00/0.00 seed=9";
+  REQUIRE(f.log("scenario-cli").find("worker 2: " + want) != std::string::npos);
+  REQUIRE(f.wait_for([&](const auto& s) { return s.workers.at(2).status.scenario_id() == want; }, 10));
+  REQUIRE(f.snapshot().workers.at(1).status.scenario_id() == before1);
+  // The new scenario's samples reach the learner labelled with it, and the worker keeps training.
+  const bool labelled = f.wait_for(
+      [&](const auto&) {
+        std::lock_guard<std::mutex> lock(mu);
+        return scenarios.count({2, want}) > 0;
+      },
+      30);
+  REQUIRE(labelled);
+  const std::int64_t v = Fleet::version(f.snapshot(), 2);
+  REQUIRE(f.wait_for([v](const auto& s) { return Fleet::version(s, 2) >= v + 2; }, 60));
+
+  // A bad command is refused by the CLI with a message naming the problem (nothing is sent).
+  auto& bad = f.start("bad-cli", {casrl::testing::kCliExe, "scenario", "set", "--worker", "2", "--family", "maze",
+                                  "--domain", std::to_string(kDomainBase + 6)});
+  const auto bst = bad.wait(30);
+  REQUIRE(bst.has_value());
+  REQUIRE(WEXITSTATUS(*bst) == 2);
+  REQUIRE(f.log("bad-cli").find("unknown scenario family 'maze'") != std::string::npos);
+}
+
+TEST_CASE("casrl fleet up trains to the requested update and leaves a checkpoint; monitor shows it live",
+          "[fleet]") {
+  Fleet f(kDomainBase + 7, "fleet-up");
+  const auto run = f.dir() / "fleet-run";
+  auto& fleet = f.start("fleet", {casrl::testing::kCliExe, "fleet", "up", "--workers", "2", "--preset", "tiny",
+                                  "--updates", "40", "--set", "ppo.memory_size=1024", "--run-dir", run.string(),
+                                  "--domain", std::to_string(kDomainBase + 7)});
+  // While it runs: the monitor's one-shot view shows the learner and both workers.
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 1 && s.workers.size() >= 2; }, 60));
+  auto& mon = f.start("monitor", {casrl::testing::kCliExe, "monitor", "--once", "--domain",
+                                  std::to_string(kDomainBase + 7)});
+  REQUIRE(mon.wait(30).has_value());
+  const auto st = fleet.wait(120);
+  INFO(f.all_logs());
+  REQUIRE(st.has_value());
+  REQUIRE(casrl::exited_ok(*st));
+  const std::string view = f.log("monitor");
+  REQUIRE(view.find("learner   ") != std::string::npos);
+  REQUIRE(view.find("samples/s in") != std::string::npos);
+  REQUIRE(view.find("family=mixed") != std::string::npos);
+  REQUIRE(f.log("fleet").find("fleet up: learner matched 2 workers") != std::string::npos);
+  const casrl::config::Checkpoint ck = casrl::config::read_checkpoint(run / "checkpoint.ckpt");
+  REQUIRE(ck.update() == 40);
+  REQUIRE(fs::exists(run / "worker-1.log"));
+  REQUIRE(fs::exists(run / "worker-2.log"));
+}

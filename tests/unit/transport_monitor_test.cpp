@@ -1,0 +1,86 @@
+// The fleet view: terminal text and Prometheus exposition built from a snapshot (lost workers marked).
+#include <casrl.h>
+#include <catch2/catch.hpp>
+
+#include "transport/monitor.h"
+
+namespace transport = casrl::transport;
+
+namespace {
+
+transport::FleetSnapshot sample_snapshot() {
+  transport::FleetSnapshot s;
+  casrl::wire::LearnerStats l;
+  l.state("training");
+  l.update(17);
+  l.target_updates(100);
+  l.samples_per_s(1834.5);
+  l.updates_per_s(1.8);
+  l.update_s(0.51);
+  l.queue_depth(12);
+  l.memory_size(1024);
+  l.lag_hist({100, 20, 3, 0});
+  l.dropped_stale(5);
+  l.dropped_malformed(2);
+  l.live_workers({1});
+  l.lost_workers({2});
+  s.learner = l;
+  transport::WorkerView w1;
+  w1.status.worker_id(1);
+  w1.status.state("running");
+  w1.status.policy_version(17);
+  w1.status.steps_per_s(2500);
+  w1.status.scenario_id("family=mixed agents=2-4 mix=0.05/0.90/0.05 seed=1");
+  w1.silent_s = 0.2;
+  transport::WorkerView w2 = w1;
+  w2.status.worker_id(2);
+  w2.status.policy_version(12);
+  w2.status.scenario_id("family=\"circle\"");
+  w2.silent_s = 9.0;
+  w2.lost = true;
+  s.workers[1] = w1;
+  s.workers[2] = w2;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("the text view shows learner throughput, drops and every worker with lost ones marked", "[monitor]") {
+  const std::string t = transport::render_text(sample_snapshot());
+  REQUIRE(t.find("update 17/100") != std::string::npos);
+  REQUIRE(t.find("1834 samples/s in") != std::string::npos);  // {:.0f} of 1834.5 rounds to even
+  REQUIRE(t.find("queue 12") != std::string::npos);
+  REQUIRE(t.find("lag 0:100 1:20 2:3 3+:0") != std::string::npos);
+  REQUIRE(t.find("dropped 7: malformed 2") != std::string::npos);
+  REQUIRE(t.find("LOST") != std::string::npos);
+  REQUIRE(t.find("family=mixed agents=2-4") != std::string::npos);
+}
+
+TEST_CASE("the Prometheus exposition has typed metrics, labels and escaped label values", "[monitor]") {
+  const std::string p = transport::render_prometheus(sample_snapshot());
+  REQUIRE(p.find("# TYPE casrl_learner_samples_per_second gauge\ncasrl_learner_samples_per_second 1834.5\n") !=
+          std::string::npos);
+  REQUIRE(p.find("casrl_learner_update 17\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_dropped_total{reason=\"stale\"} 5\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_policy_lag_transitions_total{lag=\"3+\"} 0\n") != std::string::npos);
+  REQUIRE(p.find("casrl_worker_up{worker=\"1\"} 1\n") != std::string::npos);
+  REQUIRE(p.find("casrl_worker_up{worker=\"2\"} 0\n") != std::string::npos);
+  REQUIRE(p.find("casrl_worker_policy_version{worker=\"2\"} 12\n") != std::string::npos);
+  REQUIRE(p.find("scenario=\"family=_circle_\"") != std::string::npos);
+  // Every sample line belongs to a metric announced with # TYPE.
+  std::size_t pos = 0;
+  while (pos < p.size()) {
+    const std::size_t end = p.find('\n', pos);
+    const std::string line = p.substr(pos, end - pos);
+    pos = end + 1;
+    if (line.empty() || line[0] == '#') continue;
+    const std::string name = line.substr(0, line.find_first_of("{ "));
+    REQUIRE(p.find("# TYPE " + name + " ") != std::string::npos);
+  }
+}
+
+TEST_CASE("an empty snapshot renders without a learner", "[monitor]") {
+  const transport::FleetSnapshot s;
+  REQUIRE(transport::render_text(s).find("no stats received yet") != std::string::npos);
+  REQUIRE(transport::render_prometheus(s).find("casrl_learner_up") == std::string::npos);
+}
