@@ -10,3 +10,9 @@ casrl_add_test(model_regression_test SOURCES model_regression_test.cpp LIBS casr
 casrl_add_test(fleet_test SOURCES fleet_test.cpp LIBS casrl::transport casrl::config casrl::core LABELS integration
   LOCK casrl_fleet)
 add_dependencies(fleet_test casrl_cli casrl_learner casrl_worker)
+# The fleet across three simulated hosts (network namespaces, Discovery Server, multicast blocked); needs root
+# (CAP_SYS_ADMIN + CAP_NET_ADMIN), else it skips (exit 77). See docs/deploy.md.
+add_test(NAME netns_fleet
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/netns_fleet_test.sh $<TARGET_FILE:casrl_learner> $<TARGET_FILE:casrl_worker>
+          $<TARGET_FILE:casrl_cli>)
+set_tests_properties(netns_fleet PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 180 RESOURCE_LOCK casrl_fleet)
