@@ -37,6 +37,7 @@ class TrajectoryPublisher final : public rl::ExperienceSink {
   void flush();  // publishes what is pending (no-op when empty)
   void set_scenario_id(const std::string& id);
   int matched() const;
+  bool wait_acked(double timeout_s) { return writer_.wait_acked(timeout_s); }
 
   std::uint64_t batches_sent() const { return batches_; }
   std::uint64_t write_failures() const { return failures_; }

@@ -1,6 +1,8 @@
 #include "transport/codec.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <fmt/format.h>
 
@@ -9,6 +11,52 @@
 namespace casrl::transport {
 
 std::uint64_t fnv1a64(const void* data, std::size_t bytes) { return snn::fnv1a64(data, bytes); }
+
+std::uint64_t weights_checksum(const float* values, std::size_t count) {
+  constexpr std::uint64_t kPrime = 0x100000001b3ULL;
+  std::uint64_t h[4] = {0xcbf29ce484222325ULL, 0x84222325cbf29ce4ULL, 0x9ce484222325cbf2ULL, 0x2325cbf29ce48422ULL};
+  const std::size_t words = count / 2;
+  std::size_t i = 0;
+  auto word = [values](std::size_t w) {
+    std::uint64_t x;
+    std::memcpy(&x, values + 2 * w, sizeof x);
+    return x;
+  };
+  for (; i + 4 <= words; i += 4) {
+    for (int l = 0; l < 4; ++l) h[l] = (h[l] ^ word(i + static_cast<std::size_t>(l))) * kPrime;
+  }
+  for (; i < words; ++i) h[0] = (h[0] ^ word(i)) * kPrime;
+  if (count % 2 != 0) {
+    std::uint32_t last;
+    std::memcpy(&last, values + count - 1, sizeof last);
+    h[1] = (h[1] ^ last) * kPrime;
+  }
+  std::uint64_t out = (h[0] ^ count) * kPrime;
+  for (int l = 1; l < 4; ++l) out = (out ^ h[l]) * kPrime;
+  return out;
+}
+
+namespace {
+// Index of the first NaN / inf, or `count` (a branch-free scan the compiler vectorises).
+std::size_t first_non_finite(const float* v, std::size_t count) {
+  constexpr std::size_t kBlock = 4096;
+  for (std::size_t b = 0; b < count; b += kBlock) {
+    const std::size_t e = std::min(count, b + kBlock);
+    std::uint32_t bad = 0;
+    for (std::size_t i = b; i < e; ++i) {
+      std::uint32_t bits;
+      std::memcpy(&bits, v + i, sizeof bits);
+      bad |= static_cast<std::uint32_t>((bits & 0x7f800000U) == 0x7f800000U);
+    }
+    if (bad != 0) {
+      for (std::size_t i = b; i < e; ++i) {
+        if (!std::isfinite(v[i])) return i;
+      }
+    }
+  }
+  return count;
+}
+}  // namespace
 
 std::int64_t monotonic_ns() {
   timespec ts{};
@@ -125,8 +173,8 @@ DecodeResult decode_batch(const wire::TrajectoryBatch& b, const DecodeLimits& li
   if (floats != fl.size()) {
     return fail(Reject::kMalformed, fmt::format("steps need {} floats but {} arrived", floats, fl.size()));
   }
-  for (std::size_t i = 0; i < fl.size(); ++i) {
-    if (!std::isfinite(fl[i])) return fail(Reject::kNonFinite, fmt::format("float {} is {}", i, fl[i]));
+  if (const std::size_t i = first_non_finite(fl.data(), fl.size()); i < fl.size()) {
+    return fail(Reject::kNonFinite, fmt::format("float {} is {}", i, fl[i]));
   }
   // Second pass: build the segments.
   r.segments.reserve(segs.size() / 4);
@@ -177,7 +225,7 @@ void encode_weights(std::int64_t version, const snn::ParamSet<float>& actor, con
       i += t.value.size();
     }
   }
-  out.checksum(fnv1a64(p.data(), p.size() * sizeof(float)));
+  out.checksum(weights_checksum(p.data(), p.size()));
   out.send_time_ns(monotonic_ns());
 }
 
@@ -192,11 +240,11 @@ std::string decode_weights(const wire::PolicyWeights& in, std::uint64_t expect_n
                        in.critic_count(), in.params().size(), into.actor.count(), into.critic.count());
   }
   const auto& p = in.params();
-  if (fnv1a64(p.data(), p.size() * sizeof(float)) != in.checksum()) {
+  if (weights_checksum(p.data(), p.size()) != in.checksum()) {
     return fmt::format("weights v{}: checksum mismatch", in.version());
   }
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    if (!std::isfinite(p[i])) return fmt::format("weights v{}: value {} is {}", in.version(), i, p[i]);
+  if (const std::size_t i = first_non_finite(p.data(), p.size()); i < p.size()) {
+    return fmt::format("weights v{}: value {} is {}", in.version(), i, p[i]);
   }
   if (in.version() < 0) return fmt::format("weights version {} is negative", in.version());
   std::size_t i = 0;

@@ -41,6 +41,9 @@ DecodeResult decode_batch(const wire::TrajectoryBatch& b, const DecodeLimits& li
 
 // FNV-1a 64 over raw bytes.
 std::uint64_t fnv1a64(const void* data, std::size_t bytes);
+// Checksum of a weights sample: FNV-1a 64 in 4 interleaved lanes over 64-bit words (a byte-wise FNV over 46 MiB of
+// paper-preset weights costs ~50 ms, this ~3 ms), then the lanes and the count folded together.
+std::uint64_t weights_checksum(const float* values, std::size_t count);
 
 // Weights: actor values then critic values, with counts and a checksum.
 void encode_weights(std::int64_t version, const snn::ParamSet<float>& actor, const snn::ParamSet<float>& critic,

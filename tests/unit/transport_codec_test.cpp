@@ -195,8 +195,26 @@ TEST_CASE("weights round-trip exactly and corrupt or foreign weights change noth
   unchanged_after(bad, 42, "expected 15 + 10");
   bad = w;
   bad.params()[0] = std::numeric_limits<float>::quiet_NaN();
-  bad.checksum(transport::fnv1a64(bad.params().data(), bad.params().size() * sizeof(float)));
+  bad.checksum(transport::weights_checksum(bad.params().data(), bad.params().size()));
   unchanged_after(bad, 42, "is nan");
+}
+
+TEST_CASE("the weights checksum sees every value, its position and the count", "[transport]") {
+  std::vector<float> v(1001);
+  for (std::size_t i = 0; i < v.size(); ++i) v[i] = static_cast<float>(i) * 0.5f;
+  const std::uint64_t h = transport::weights_checksum(v.data(), v.size());
+  for (std::size_t i : {std::size_t{0}, std::size_t{1}, std::size_t{2}, std::size_t{3}, std::size_t{500},
+                        std::size_t{999}, std::size_t{1000}}) {
+    std::vector<float> w = v;
+    w[i] = -w[i] - 1.0f;
+    INFO("changed value " << i);
+    REQUIRE(transport::weights_checksum(w.data(), w.size()) != h);
+  }
+  std::vector<float> swapped = v;
+  std::swap(swapped[10], swapped[11]);
+  REQUIRE(transport::weights_checksum(swapped.data(), swapped.size()) != h);
+  REQUIRE(transport::weights_checksum(v.data(), v.size() - 1) != h);
+  REQUIRE(transport::weights_checksum(v.data(), v.size()) == h);
 }
 
 TEST_CASE("scenario commands are checked before they are sent or applied", "[transport]") {

@@ -47,7 +47,7 @@ Measurement measure(const std::vector<sim::TestCase>& cases, sim::Policy& policy
 }
 
 void run_bench(const BenchArgs& a) {
-  if (a.what != "sim") throw UsageError("unknown benchmark '" + a.what + "' (expected: sim)");
+  if (a.what != "sim") throw UsageError("unknown benchmark '" + a.what + "' (expected: sim, fleet, dds)");
   const auto dir = shared_dir() / "data" / "testcases";
   fmt::print("simulator throughput, single thread, Table I protocol over the 500-case sets; median of {} runs\n",
              a.reps);
@@ -81,12 +81,35 @@ void run_bench(const BenchArgs& a) {
 
 void add_bench_command(CLI::App& app) {
   auto args = std::make_shared<BenchArgs>();
-  CLI::App* sub = app.add_subcommand("bench", "Benchmarks (prints results): sim");
-  sub->add_option("what", args->what, "sim")->capture_default_str();
+  auto dds = std::make_shared<DdsBenchArgs>();
+  CLI::App* sub = app.add_subcommand("bench", "Benchmarks (prints results): sim | fleet | dds");
+  sub->add_option("what", args->what, "sim | fleet (learner samples/s over DDS vs in process) | dds (weights, trajectories)")
+      ->capture_default_str();
+  sub->add_option("--preset", dds->preset, "fleet/dds: configuration preset (dds: weights of this preset)")
+      ->capture_default_str();
+  sub->add_option("--set", dds->overrides, "fleet: configuration override (repeatable)");
+  sub->add_option("--updates", dds->updates, "fleet: updates per configuration")->capture_default_str();
+  sub->add_option("--workers", dds->workers, "fleet: worker counts; dds: trajectory publisher counts")
+      ->delimiter(',')
+      ->capture_default_str();
+  sub->add_option("--peers", dds->peers, "dds: weight subscriber processes")->capture_default_str();
+  sub->add_option("--versions", dds->versions, "dds: weight versions published")->capture_default_str();
+  sub->add_option("--seconds", dds->seconds, "dds: trajectory run length")->capture_default_str();
+  sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")->capture_default_str();
+  sub->add_option("--domain", dds->domain, "fleet/dds: DDS domain of the benchmark processes")->capture_default_str();
+  sub->add_option("--out", dds->out_dir, "fleet: folder for the runs and logs (default: a temporary folder)");
+  sub->add_option("--role", dds->role, "dds-peer (internal): weights | traj");
+  sub->add_option("--id", dds->id, "dds-peer (internal): publisher id");
   sub->add_option("--reps", args->reps, "Repetitions (median reported)")->capture_default_str();
   sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")->capture_default_str();
   sub->add_option("--agents", args->agents, "Agent counts")->capture_default_str();
-  sub->callback([args] { run_bench(*args); });
+  sub->callback([args, dds] {
+    if (args->what == "sim") {
+      run_bench(*args);
+    } else {
+      run_dds_bench(args->what, *dds);
+    }
+  });
 }
 
 }  // namespace casrl::cli

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include "eval/harness.h"
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -21,6 +22,23 @@ void add_energy_command(CLI::App& app);
 void add_fleet_command(CLI::App& app);
 void add_monitor_command(CLI::App& app);
 void add_scenario_command(CLI::App& app);
+
+// `casrl bench fleet | dds | dds-peer` (cmd_bench_dds.cpp).
+struct DdsBenchArgs {
+  std::string preset = "cpu";
+  std::vector<std::string> overrides;
+  std::int64_t updates = 30;
+  std::vector<int> workers = {1, 2, 4};
+  int peers = 4;
+  int versions = 8;
+  double seconds = 5;
+  std::size_t batch_kib = 128;
+  int domain = 97;
+  std::string role;
+  int id = 1;
+  std::string out_dir;
+};
+void run_dds_bench(const std::string& what, const DdsBenchArgs& a);
 
 // Path of a casrl executable built beside this one (casrl-learner, casrl-worker): the same folder, then the
 // build tree's process folders. Throws Error naming the places looked in.

@@ -1,0 +1,317 @@
+// `casrl bench fleet`: samples/s consumed by the learner with K workers over DDS against the in-process
+// `casrl train`, same configuration, side by side in one run (medians over steady-state updates).
+// `casrl bench dds`: weight broadcast to P worker processes (write -> every reader acknowledged, and
+// write -> decoded in each reader) against a memcpy of the same bytes; trajectory throughput into a learner-style
+// reader (validated and decoded). `casrl bench dds-peer` is the child process both use.
+#include <casrl.h>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "commands.h"
+#include "config/config.h"
+#include "core/error.h"
+#include "core/fs.h"
+#include "core/signals.h"
+#include "core/subprocess.h"
+#include "rl/learner_core.h"
+#include "snn/net.h"
+#include "transport/channels.h"
+#include "transport/codec.h"
+#include "transport/dds.h"
+
+namespace casrl::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
+
+// Columns of a CSV file with a header line.
+std::map<std::string, std::vector<double>> read_csv(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw InputError("cannot read " + p.string());
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) names.push_back(c);
+  std::map<std::string, std::vector<double>> cols;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::size_t i = 0;
+    for (std::string c; std::getline(ls, c, ',') && i < names.size(); ++i) {
+      cols[names[i]].push_back(c.empty() || c == "nan" ? 0.0 : std::stod(c));
+    }
+  }
+  return cols;
+}
+
+void run_checked(std::vector<std::string> args, const fs::path& log) {
+  Subprocess p(std::move(args), log);
+  const auto st = p.wait(24 * 3600.0);
+  if (!st || !exited_ok(*st)) {
+    throw Error("benchmark step failed (" + describe_status(st.value_or(-1)) + "); see " + log.string());
+  }
+}
+
+void bench_fleet(const DdsBenchArgs& a) {
+  const fs::path dir = a.out_dir.empty() ? fs::temp_directory_path() / ("casrl-bench-fleet-" + std::to_string(getpid()))
+                                         : fs::path(a.out_dir);
+  fs::remove_all(dir);
+  ensure_writable_dir(dir);
+  const config::TrainConfig cfg = config::compose(a.preset, "", a.overrides);
+  const int mem = cfg.ppo().memory_size();
+  const int skip = std::min<int>(3, static_cast<int>(a.updates) / 3);
+  std::vector<std::string> sets;
+  for (const auto& o : a.overrides) sets.insert(sets.end(), {"--set", o});
+  fmt::print("learner throughput: preset {}, {} updates of {} transitions each (first {} skipped), threads {}\n",
+             a.preset, a.updates, mem, skip, cfg.threads());
+  fmt::print("{:<22} {:>14} {:>8} {:>10} {:>9} {:>8} {:>9}\n", "configuration", "samples/s", "ratio", "update s",
+             "lag mean", "stale", "overflow");
+  // In-process baseline.
+  std::vector<std::string> targs = {self_exe(), "train", "--preset", a.preset, "--updates", std::to_string(a.updates),
+                                    "--run-dir", (dir / "inproc").string(), "--set", "eval_episodes=0"};
+  targs.insert(targs.end(), sets.begin(), sets.end());
+  run_checked(targs, dir / "inproc.log");
+  auto t = read_csv(dir / "inproc" / "train_log.csv");
+  std::vector<double> rates(t["samples_per_s"].begin() + skip, t["samples_per_s"].end());
+  std::vector<double> upd(t["update_s"].begin() + skip, t["update_s"].end());
+  const double base = median(rates);
+  fmt::print("{:<22} {:>14.0f} {:>8.2f} {:>10.3f} {:>9} {:>8} {:>9}\n", "casrl train (1 proc)", base, 1.0, median(upd),
+             "-", "-", "-");
+  for (int k : a.workers) {
+    const fs::path run = dir / fmt::format("fleet{}", k);
+    std::vector<std::string> fargs = {self_exe(), "fleet", "up", "--workers", std::to_string(k), "--preset", a.preset,
+                                      "--updates", std::to_string(a.updates), "--run-dir", run.string(), "--domain",
+                                      std::to_string(a.domain)};
+    fargs.insert(fargs.end(), sets.begin(), sets.end());
+    run_checked(fargs, dir / fmt::format("fleet{}.log", k));
+    auto l = read_csv(run / "learner_log.csv");
+    std::vector<double> r, u;
+    for (std::size_t i = static_cast<std::size_t>(skip) + 1; i < l["wall_s"].size(); ++i) {
+      const double dt = l["wall_s"][i] - l["wall_s"][i - 1];
+      r.push_back((l["samples"][i] - l["samples"][i - 1]) / std::max(1e-9, dt));
+      u.push_back(l["update_s"][i]);
+    }
+    std::vector<double> lag(l["lag_mean"].begin() + skip, l["lag_mean"].end());
+    const double m = median(r);
+    fmt::print("{:<22} {:>14.0f} {:>8.2f} {:>10.3f} {:>9.2f} {:>8.0f} {:>9.0f}\n", fmt::format("DDS, {} worker(s)", k),
+               m, m / std::max(1e-9, base), median(u), median(lag), l["dropped_stale"].back(),
+               l["dropped_overflow"].back());
+  }
+  fmt::print("(logs and run folders in {})\n", dir.string());
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+rl::Weights preset_weights(const std::string& preset) {
+  const config::TrainConfig cfg = config::preset(preset);
+  auto actor = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
+  auto critic = snn::make_critic<float>(cfg.critic().kind(), config::critic_config(cfg));
+  SplitMix64 rng(5);
+  actor->init(rng);
+  critic->init(rng);
+  rl::Weights w;
+  w.actor = actor->params();
+  w.critic = critic->params();
+  return w;
+}
+
+void bench_dds(const DdsBenchArgs& a) {
+  const int domain = a.domain;
+  const fs::path dir = fs::temp_directory_path() / ("casrl-bench-dds-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  ensure_writable_dir(dir);
+  transport::Participant participant({domain}, "casrl-bench");
+
+  // Weights: P peers (separate processes) each decode every version as a worker does.
+  const rl::Weights w = preset_weights(a.preset);
+  const config::TrainConfig cfg = config::preset(a.preset);
+  const std::uint64_t net = rl::net_hash(cfg);
+  const std::size_t bytes = (w.actor.count() + w.critic.count()) * sizeof(float);
+  {
+    transport::WeightPublisher pub(participant, 1, net, 0);
+    std::vector<std::unique_ptr<Subprocess>> peers;
+    for (int i = 0; i < a.peers; ++i) {
+      peers.push_back(std::make_unique<Subprocess>(
+          std::vector<std::string>{self_exe(), "bench", "dds-peer", "--role", "weights", "--preset", a.preset,
+                                   "--domain", std::to_string(domain)},
+          dir / fmt::format("weights-peer{}.log", i)));
+    }
+    if (!transport::wait_until([&] { return pub.matched() >= a.peers; }, 60)) {
+      throw Error("weight peers did not match within 60 s");
+    }
+    std::vector<double> ack_ms;
+    for (int v = 0; v <= a.versions; ++v) {
+      const auto t0 = Clock::now();
+      pub.publish(v, w.actor, w.critic);
+      if (!pub.wait_acked(30)) throw Error(fmt::format("weights v{} not acknowledged by every peer", v));
+      if (v >= 1) ack_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
+    for (auto& p : peers) p->stop(10);
+    // Per version: the slowest peer's write -> decoded latency.
+    std::map<int, double> worst;
+    for (int i = 0; i < a.peers; ++i) {
+      std::ifstream in(dir / fmt::format("weights-peer{}.log", i));
+      for (std::string line; std::getline(in, line);) {
+        int v = 0;
+        double us = 0;
+        const auto pos = line.find("recv v=");
+        if (pos != std::string::npos && std::sscanf(line.c_str() + pos, "recv v=%d latency_us=%lf", &v, &us) == 2 &&
+            v >= 1) {
+          worst[v] = std::max(worst[v], us / 1000.0);
+        }
+      }
+    }
+    std::vector<double> dec;
+    for (const auto& [v, ms] : worst) dec.push_back(ms);
+    std::vector<char> src(bytes, 1), dst(bytes, 0);
+    std::vector<double> cp;
+    for (int i = 0; i < 21; ++i) {
+      const auto t0 = Clock::now();
+      std::memcpy(dst.data(), src.data(), bytes);
+      cp.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      src[static_cast<std::size_t>(i)] = dst[bytes - 1 - static_cast<std::size_t>(i)];  // keep the copy observable
+    }
+    const double memcpy_ms = median(cp);
+    fmt::print("weights broadcast: preset {} ({:.2f} MiB), {} peer processes, {} versions (median; v0 = warm-up)\n",
+               a.preset, static_cast<double>(bytes) / (1024.0 * 1024.0), a.peers, a.versions);
+    fmt::print("  write -> every peer acknowledged   {:8.2f} ms  ({:.1f}x memcpy)\n", median(ack_ms),
+               median(ack_ms) / memcpy_ms);
+    fmt::print("  write -> decoded in the slowest peer {:6.2f} ms  ({:.1f}x memcpy; {} of {} versions seen)\n",
+               median(dec), median(dec) / memcpy_ms, dec.size(), a.versions);
+    fmt::print("  memcpy of the same bytes            {:8.3f} ms\n", memcpy_ms);
+  }
+
+  // Trajectories: K publisher processes flat out into one learner-style reader (validate + decode every batch).
+  for (int k : a.workers) {
+    std::mutex mu;
+    std::uint64_t batches = 0, transitions = 0, bytes_in = 0, rejected = 0;
+    Clock::time_point first{}, last{};
+    transport::DecodeLimits lim;
+    lim.net_hash = net;
+    lim.num_actions = 11;
+    transport::Reader<wire::TrajectoryBatch> reader(participant, transport::Topic::kTrajectories,
+                                                    [&](wire::TrajectoryBatch& b) {
+                                                      const auto r = transport::decode_batch(b, lim);
+                                                      std::lock_guard<std::mutex> lock(mu);
+                                                      const auto now = Clock::now();
+                                                      if (batches == 0) first = now;
+                                                      last = now;
+                                                      ++batches;
+                                                      rejected += r.reject == transport::Reject::kNone ? 0 : 1;
+                                                      transitions += static_cast<std::uint64_t>(r.transitions);
+                                                      bytes_in += transport::batch_payload_bytes(b);
+                                                    });
+    std::vector<std::unique_ptr<Subprocess>> pubs;
+    for (int i = 0; i < k; ++i) {
+      pubs.push_back(std::make_unique<Subprocess>(
+          std::vector<std::string>{self_exe(), "bench", "dds-peer", "--role", "traj", "--preset", a.preset, "--domain",
+                                   std::to_string(domain), "--seconds", fmt::format("{}", a.seconds), "--id",
+                                   std::to_string(i + 1)},
+          dir / fmt::format("traj{}-peer{}.log", k, i)));
+    }
+    std::uint64_t sent = 0;
+    for (int i = 0; i < k; ++i) {
+      const auto st = pubs[static_cast<std::size_t>(i)]->wait(a.seconds + 120);
+      if (!st || !exited_ok(*st)) throw Error("trajectory peer failed; see its log in " + dir.string());
+      std::ifstream in(dir / fmt::format("traj{}-peer{}.log", k, i));
+      for (std::string line; std::getline(in, line);) {
+        unsigned long long s = 0;
+        const auto pos = line.find("sent transitions=");
+        if (pos != std::string::npos && std::sscanf(line.c_str() + pos, "sent transitions=%llu", &s) == 1) sent += s;
+      }
+    }
+    transport::wait_until([&] { std::lock_guard<std::mutex> lock(mu); return transitions >= sent; }, 5);
+    std::lock_guard<std::mutex> lock(mu);
+    const double el = std::max(1e-9, std::chrono::duration<double>(last - first).count());
+    fmt::print("trajectories: {} publisher process(es), {} KiB batches, {:.0f} s: {:.0f} transitions/s, {:.0f} MB/s, "
+               "{:.0f} batches/s into one validating reader; received {:.1f}% of sent, {} rejected\n",
+               k, a.batch_kib, a.seconds, static_cast<double>(transitions) / el, static_cast<double>(bytes_in) / el / 1e6,
+               static_cast<double>(batches) / el, sent ? 100.0 * static_cast<double>(transitions) / static_cast<double>(sent) : 0.0,
+               rejected);
+  }
+  fs::remove_all(dir);
+}
+
+void bench_peer(const DdsBenchArgs& a) {
+  std::atomic<bool>& stop = install_stop_handlers();
+  transport::Participant participant({a.domain}, "casrl-bench-peer");
+  const config::TrainConfig cfg = config::preset(a.preset);
+  const std::uint64_t net = rl::net_hash(cfg);
+  if (a.role == "weights") {
+    rl::Weights into = preset_weights(a.preset);
+    std::mutex mu;
+    transport::Reader<wire::PolicyWeights> reader(participant, transport::Topic::kWeights,
+                                                  [&](wire::PolicyWeights& w) {
+                                                    const std::string err = transport::decode_weights(w, net, into);
+                                                    const double us =
+                                                        static_cast<double>(transport::monotonic_ns() - w.send_time_ns()) / 1e3;
+                                                    std::lock_guard<std::mutex> lock(mu);
+                                                    if (!err.empty()) {
+                                                      fmt::print("error {}\n", err);
+                                                    } else {
+                                                      fmt::print("recv v={} latency_us={:.1f}\n", w.version(), us);
+                                                    }
+                                                    std::fflush(stdout);
+                                                  });
+    while (!stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return;
+  }
+  if (a.role != "traj") throw UsageError("--role must be weights or traj");
+  transport::TrajectoryPublisherOptions po;
+  po.worker_id = static_cast<std::uint32_t>(a.id);
+  po.worker_session = static_cast<std::uint64_t>(getpid());
+  po.net_hash = net;
+  po.batch_bytes = a.batch_kib * 1024;
+  transport::TrajectoryPublisher pub(participant, po);
+  if (!transport::wait_until([&] { return pub.matched() >= 1; }, 60, &stop)) throw Error("no reader matched");
+  // A realistic segment: 32 steps with 3 observed others each.
+  rl::Segment seg;
+  seg.worker_id = po.worker_id;
+  for (int i = 0; i < 32; ++i) {
+    rl::Transition t;
+    t.host = {0.5f, 0.1f, 0.2f, 0.3f};
+    t.n = 3;
+    t.other.assign(21, 0.25f);
+    t.action = i % 11;
+    seg.steps.push_back(t);
+  }
+  const auto t0 = Clock::now();
+  while (!stop.load() && std::chrono::duration<double>(Clock::now() - t0).count() < a.seconds) {
+    rl::Segment s = seg;
+    pub.push(std::move(s));
+  }
+  pub.flush();
+  pub.wait_acked(10);
+  fmt::print("sent transitions={} batches={} write_failures={}\n", pub.transitions_sent(), pub.batches_sent(),
+             pub.write_failures());
+}
+
+}  // namespace
+
+void run_dds_bench(const std::string& what, const DdsBenchArgs& a) {
+  if (what == "fleet") return bench_fleet(a);
+  if (what == "dds") return bench_dds(a);
+  if (what == "dds-peer") return bench_peer(a);
+  throw UsageError("unknown benchmark '" + what + "' (expected: sim, fleet, dds)");
+}
+
+}  // namespace casrl::cli
