@@ -199,15 +199,20 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
       std::lock_guard<std::mutex> lock(sh.mu);
       queued = sh.queue.size();
     }
-    // 1/8 slack covers transitions dropped as stale on arrival; any surplus is subtracted from the next quota.
+    // 1/32 slack covers transitions dropped as stale on arrival (the learner waits for the last batch of a quota,
+    // so slack costs collection time); any surplus is subtracted from the next quota.
     const std::size_t need = mem_size > queued ? mem_size - queued : 0;
-    const std::size_t want = need + need / 8;
+    const std::size_t want = need + need / 32;
     const auto k = static_cast<std::size_t>(std::max(1, traj_reader.matched()));
     return static_cast<std::uint32_t>((want + k - 1) / k);
   };
-  const auto prefetch = static_cast<std::uint32_t>(std::max(0, opt.prefetch));
+  // How far workers may run ahead of their credit: `prefetch` shares of the memory, in transitions.
+  auto prefetch = [&]() -> std::uint32_t {
+    const auto k = static_cast<std::size_t>(std::max(1, traj_reader.matched()));
+    return static_cast<std::uint32_t>(static_cast<std::size_t>(std::max(0, opt.prefetch)) * ((mem_size + k - 1) / k));
+  };
   // Publish (or, after a restart, republish) the weights before taking any data.
-  if (!weights.publish(s.update, s.core->actor().params(), s.core->critic().params(), quota(), prefetch)) {
+  if (!weights.publish(s.update, s.core->actor().params(), s.core->critic().params(), quota(), prefetch())) {
     spdlog::warn("initial weights v{} were not accepted by DDS", s.update);
   }
 
@@ -287,7 +292,7 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
   if (log == nullptr) throw OutputError("cannot write " + log_path.string());
   if (new_log) {
     std::fprintf(log,
-                 "update,wall_s,samples,samples_per_s,update_s,wait_s,lag_mean,lag_max,queue_depth,dropped_malformed,"
+                 "update,wall_s,samples,samples_per_s,update_s,wait_s,publish_s,lag_mean,lag_max,queue_depth,dropped_malformed,"
                  "dropped_nonfinite,dropped_wrong_net,dropped_unknown_version,dropped_stale,dropped_overflow,"
                  "live_workers,policy_loss,value_loss,entropy,approx_kl\n");
   }
@@ -327,6 +332,7 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
     const auto tu = Clock::now();
     const rl::UpdateStats us = s.core->update(memory, u);
     const double update_s = seconds_since(tu);
+    const auto tp = Clock::now();
     const auto consumed_now = static_cast<std::int64_t>(memory.size());
     memory.clear();
     {
@@ -340,13 +346,14 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
       while (consumed.size() > 2 && consumed.back().first - consumed.front().first > 10.0) consumed.pop_front();
     }
     s.stats.set_samples(s.stats.samples() + consumed_now);
-    if (!weights.publish(s.update, s.core->actor().params(), s.core->critic().params(), quota(), prefetch)) {
+    if (!weights.publish(s.update, s.core->actor().params(), s.core->critic().params(), quota(), prefetch())) {
       spdlog::warn("weights v{} were not accepted by DDS", s.update);
     }
     {
       std::lock_guard<std::mutex> lock(sh.mu);
       sh.published_version = s.update;
     }
+    const double publish_s = seconds_since(tp);
     wait_start = Clock::now();
     std::uint64_t dm, dn, dw, du, ds, dov;
     std::size_t qd, live = 0;
@@ -366,9 +373,10 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
       }
     }
     std::fprintf(log, "%s\n",
-                 fmt::format("{},{:.3f},{},{:.1f},{:.4f},{:.4f},{:.3f},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},"
+                 fmt::format("{},{:.3f},{},{:.1f},{:.4f},{:.4f},{:.4f},{:.3f},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},"
                              "{:.6g}",
-                             s.update, seconds_since(t0), s.stats.samples(), sps, update_s, wait_s, lag_mean, lmax, qd,
+                             s.update, seconds_since(t0), s.stats.samples(), sps, update_s, wait_s, publish_s, lag_mean,
+                             lmax, qd,
                              dm, dn, dw, du, ds, dov, live, us.policy_loss, us.value_loss, us.entropy, us.approx_kl)
                      .c_str());
     std::fflush(log);

@@ -155,23 +155,22 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
   learner_session = weights.latest_session();
   spdlog::info("worker {}: weights v{} received; acting", opt.worker_id, version);
 
-  // Flow control (wire::PolicyWeights): each version adds a quota of credit (capped at one quota); the worker
-  // acts while credit > -prefetch x quota. So exactly one quota per version reaches the learner in steady state,
-  // whether collection or updates are the slower side. Rescue: with no new weights for a while (a lost worker's
-  // share missing, say), another quota is granted so the fleet cannot stall.
+  // Flow control (wire::PolicyWeights): each version sets the credit to its quota (the learner already subtracts
+  // any surplus it holds, so a worker carries no debt: segments end in bursts and overshoot); the worker acts while
+  // credit > -prefetch (transitions). Rescue: with no new weights for a while (a lost worker's share missing, say),
+  // another quota is granted so the fleet cannot stall.
   std::int64_t credit = 0;
   auto last_version_time = Clock::now();
   double version_interval_s = 1.0;  // running mean
   auto grant = [&](bool new_version) {
     if (weights.quota() == transport::kUnlimitedQuota) return;
     const std::int64_t q = weights.quota();
-    credit = new_version ? std::min(credit + q, q) : credit + std::max<std::int64_t>(q, 256);
+    credit = new_version ? q : credit + std::max<std::int64_t>(q, 256);
   };
   grant(true);
   auto may_act = [&] {
     if (weights.quota() == transport::kUnlimitedQuota) return true;
-    const std::int64_t q = weights.quota();
-    return credit > -static_cast<std::int64_t>(weights.prefetch()) * q;
+    return credit > -static_cast<std::int64_t>(weights.prefetch());
   };
 
   rl::RolloutConfig rc = rl::rollout_config(cfg, version + 1, opt.worker_id);
@@ -251,7 +250,9 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
       }
       state = "quota done";
       heartbeat(false);
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      // Block (no polling: idle workers must not steal cycles from the learner) until newer weights, the next
+      // heartbeat or the rescue deadline; scenario commands wait at most one heartbeat period.
+      weights.wait_newer(version, std::min(opt.heartbeat_s, std::max(0.01, stall_s - seconds_since(last_version_time))));
       continue;
     }
     state = "running";

@@ -13,7 +13,7 @@ namespace casrl::worker {
 struct WorkerOptions {
   std::uint32_t worker_id = 1;
   int domain = 0;
-  std::size_t batch_kib = 128;     // trajectory batch size on the wire
+  std::size_t batch_kib = 64;      // trajectory batch size on the wire (dds-notes: 64-400 KiB)
   int num_envs = 0;                // > 0: scenarios stepped together (default: the configuration's ppo.num_envs)
   double heartbeat_s = 0.5;
   double wait_weights_s = 0;       // > 0: give up (exit 1) when no weights arrive in this time

@@ -3,6 +3,8 @@
 #include <casrl.h>
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+
 #include "transport/codec.h"
 
 namespace casrl::transport {
@@ -99,6 +101,14 @@ void DdsWeightSource::on_sample(wire::PolicyWeights& w) {
   quota_ = w.samples_per_worker();
   prefetch_ = w.prefetch();
   have_ = true;
+  cv_.notify_all();
+}
+
+bool DdsWeightSource::wait_newer(std::int64_t have_version, double timeout_s) {
+  std::unique_lock<std::mutex> lock(mu_);
+  return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] {
+    return have_ && (session_ != handed_session_ || latest_.version > have_version);
+  });
 }
 
 bool DdsWeightSource::fetch(std::int64_t have_version, rl::Weights& into) {

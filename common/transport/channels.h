@@ -4,6 +4,7 @@
 // holds the newest weights received (validated). The same worker and learner code runs with the in-process
 // adapters of rl/experience.h.
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -84,6 +85,8 @@ class DdsWeightSource final : public rl::WeightSource {
   ~DdsWeightSource() override;
 
   bool fetch(std::int64_t have_version, rl::Weights& into) override;
+  // Blocks until weights newer than `have_version` (or from a new session) arrived, or `timeout_s` passed.
+  bool wait_newer(std::int64_t have_version, double timeout_s);
   std::int64_t latest_version() const;          // -1 before any
   // Flow control that came with the weights last handed out by fetch() (kUnlimitedQuota: none).
   std::uint32_t quota() const;
@@ -98,6 +101,7 @@ class DdsWeightSource final : public rl::WeightSource {
 
   std::uint64_t net_hash_;
   mutable std::mutex mu_;
+  std::condition_variable cv_;
   rl::Weights staging_, latest_;
   bool have_ = false;
   std::uint64_t session_ = 0, handed_session_ = 0;

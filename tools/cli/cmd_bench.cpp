@@ -98,9 +98,11 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")->capture_default_str();
   sub->add_option("--domain", dds->domain, "fleet/dds: DDS domain of the benchmark processes")->capture_default_str();
   sub->add_option("--out", dds->out_dir, "fleet: folder for the runs and logs (default: a temporary folder)");
+  sub->add_option("--prefetch", dds->prefetch, "fleet: the fleet's --prefetch")->capture_default_str();
   sub->add_option("--role", dds->role, "dds-peer (internal): weights | traj");
   sub->add_option("--id", dds->id, "dds-peer (internal): publisher id");
   sub->add_option("--reps", args->reps, "Repetitions (median reported)")->capture_default_str();
+  sub->add_option("--fleet-reps", dds->reps, "fleet: interleaved repetitions")->capture_default_str();
   sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")->capture_default_str();
   sub->add_option("--agents", args->agents, "Agent counts")->capture_default_str();
   sub->callback([args, dds] {

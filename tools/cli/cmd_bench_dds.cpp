@@ -82,42 +82,61 @@ void bench_fleet(const DdsBenchArgs& a) {
   const int skip = std::min<int>(3, static_cast<int>(a.updates) / 3);
   std::vector<std::string> sets;
   for (const auto& o : a.overrides) sets.insert(sets.end(), {"--set", o});
-  fmt::print("learner throughput: preset {}, {} updates of {} transitions each (first {} skipped), threads {}\n",
-             a.preset, a.updates, mem, skip, cfg.threads());
-  fmt::print("{:<22} {:>14} {:>8} {:>10} {:>9} {:>8} {:>9}\n", "configuration", "samples/s", "ratio", "update s",
-             "lag mean", "stale", "overflow");
-  // In-process baseline.
-  std::vector<std::string> targs = {self_exe(), "train", "--preset", a.preset, "--updates", std::to_string(a.updates),
-                                    "--run-dir", (dir / "inproc").string(), "--set", "eval_episodes=0"};
-  targs.insert(targs.end(), sets.begin(), sets.end());
-  run_checked(targs, dir / "inproc.log");
-  auto t = read_csv(dir / "inproc" / "train_log.csv");
-  std::vector<double> rates(t["samples_per_s"].begin() + skip, t["samples_per_s"].end());
-  std::vector<double> upd(t["update_s"].begin() + skip, t["update_s"].end());
-  const double base = median(rates);
-  fmt::print("{:<22} {:>14.0f} {:>8.2f} {:>10.3f} {:>9} {:>8} {:>9}\n", "casrl train (1 proc)", base, 1.0, median(upd),
-             "-", "-", "-");
-  for (int k : a.workers) {
-    const fs::path run = dir / fmt::format("fleet{}", k);
-    std::vector<std::string> fargs = {self_exe(), "fleet", "up", "--workers", std::to_string(k), "--preset", a.preset,
-                                      "--updates", std::to_string(a.updates), "--run-dir", run.string(), "--domain",
-                                      std::to_string(a.domain)};
-    fargs.insert(fargs.end(), sets.begin(), sets.end());
-    run_checked(fargs, dir / fmt::format("fleet{}.log", k));
-    auto l = read_csv(run / "learner_log.csv");
-    std::vector<double> r, u;
-    for (std::size_t i = static_cast<std::size_t>(skip) + 1; i < l["wall_s"].size(); ++i) {
-      const double dt = l["wall_s"][i] - l["wall_s"][i - 1];
-      r.push_back((l["samples"][i] - l["samples"][i - 1]) / std::max(1e-9, dt));
-      u.push_back(l["update_s"][i]);
+  fmt::print("learner throughput: preset {}, {} updates of {} transitions each (first {} skipped), threads {}, "
+             "fleet prefetch {}; median over {} interleaved repetitions of each run's median per-update rate\n",
+             a.preset, a.updates, mem, skip, cfg.threads(), a.prefetch, a.reps);
+  fmt::print("{:<22} {:>10} {:>7} {:>9} {:>10} {:>9} {:>7} {:>9}\n", "configuration", "samples/s", "ratio",
+             "update s", "collect s", "lag mean", "stale", "overflow");
+  // Interleaved repetitions (in process, then each K), so slow drifts of the machine hit every configuration.
+  struct Row {
+    std::vector<double> rate, upd, wait, lag, stale, overflow;
+  };
+  std::map<int, Row> rows;  // 0: in process
+  for (int rep = 0; rep < a.reps; ++rep) {
+    const fs::path base_dir = dir / fmt::format("inproc-{}", rep);
+    std::vector<std::string> targs = {self_exe(), "train", "--preset", a.preset, "--updates", std::to_string(a.updates),
+                                      "--run-dir", base_dir.string(), "--set", "eval_episodes=0"};
+    targs.insert(targs.end(), sets.begin(), sets.end());
+    run_checked(targs, dir / fmt::format("inproc-{}.log", rep));
+    auto t = read_csv(base_dir / "train_log.csv");
+    rows[0].rate.push_back(median({t["samples_per_s"].begin() + skip, t["samples_per_s"].end()}));
+    rows[0].upd.push_back(median({t["update_s"].begin() + skip, t["update_s"].end()}));
+    rows[0].wait.push_back(median({t["collect_s"].begin() + skip, t["collect_s"].end()}));
+    for (int k : a.workers) {
+      const fs::path run = dir / fmt::format("fleet{}-{}", k, rep);
+      std::vector<std::string> fargs = {self_exe(), "fleet", "up", "--workers", std::to_string(k), "--preset",
+                                        a.preset, "--updates", std::to_string(a.updates), "--run-dir", run.string(),
+                                        "--domain", std::to_string(a.domain), "--prefetch", std::to_string(a.prefetch)};
+      fargs.insert(fargs.end(), sets.begin(), sets.end());
+      run_checked(fargs, dir / fmt::format("fleet{}-{}.log", k, rep));
+      auto l = read_csv(run / "learner_log.csv");
+      std::vector<double> r;
+      for (std::size_t i = static_cast<std::size_t>(skip) + 1; i < l["wall_s"].size(); ++i) {
+        const double dt = l["wall_s"][i] - l["wall_s"][i - 1];
+        r.push_back((l["samples"][i] - l["samples"][i - 1]) / std::max(1e-9, dt));
+      }
+      Row& row = rows[k];
+      row.rate.push_back(median(r));
+      row.upd.push_back(median({l["update_s"].begin() + skip, l["update_s"].end()}));
+      row.wait.push_back(median({l["wait_s"].begin() + skip, l["wait_s"].end()}));
+      row.lag.push_back(median({l["lag_mean"].begin() + skip, l["lag_mean"].end()}));
+      row.stale.push_back(l["dropped_stale"].back());
+      row.overflow.push_back(l["dropped_overflow"].back());
     }
-    std::vector<double> lag(l["lag_mean"].begin() + skip, l["lag_mean"].end());
-    const double m = median(r);
-    fmt::print("{:<22} {:>14.0f} {:>8.2f} {:>10.3f} {:>9.2f} {:>8.0f} {:>9.0f}\n", fmt::format("DDS, {} worker(s)", k),
-               m, m / std::max(1e-9, base), median(u), median(lag), l["dropped_stale"].back(),
-               l["dropped_overflow"].back());
   }
-  fmt::print("(logs and run folders in {})\n", dir.string());
+  const double base = median(rows[0].rate);
+  fmt::print("{:<22} {:>10.0f} {:>7.2f} {:>9.3f} {:>10.4f} {:>9} {:>7} {:>9}\n", "casrl train (1 proc)", base, 1.0,
+             median(rows[0].upd), median(rows[0].wait), "-", "-", "-");
+  for (int k : a.workers) {
+    const Row& row = rows[k];
+    const double m = median(row.rate);
+    fmt::print("{:<22} {:>10.0f} {:>7.2f} {:>9.3f} {:>10.4f} {:>9.2f} {:>7.0f} {:>9.0f}\n",
+               fmt::format("DDS, {} worker(s)", k), m, m / std::max(1e-9, base), median(row.upd), median(row.wait),
+               median(row.lag), median(row.stale), median(row.overflow));
+  }
+  fmt::print("collect s: in process the rollout's collection time per update; over DDS the learner's wait from\n"
+             "publishing weights to a full memory (worker collection + both DDS trips). (runs and logs in {})\n",
+             dir.string());
 }
 
 // ---------------------------------------------------------------------------------------------------------------

@@ -34,6 +34,7 @@ struct FleetArgs {
   double minutes = 0;
   int domain = -1;
   int max_policy_lag = 4;
+  int prefetch = 0;
   double discovery_timeout_s = 60;
 };
 
@@ -64,7 +65,7 @@ void run_fleet(const FleetArgs& a) {
   transport::FleetObserver observer(participant);
 
   std::vector<std::string> largs = {learner_exe, "--run-dir", run_dir.string(), "--max-policy-lag",
-                                    std::to_string(a.max_policy_lag)};
+                                    std::to_string(a.max_policy_lag), "--prefetch", std::to_string(a.prefetch)};
   largs.insert(largs.end(), common.begin(), common.end());
   if (a.updates >= 0) largs.insert(largs.end(), {"--updates", std::to_string(a.updates)});
   if (a.minutes > 0) largs.insert(largs.end(), {"--minutes", fmt::format("{}", a.minutes)});
@@ -170,6 +171,9 @@ void add_fleet_command(CLI::App& app) {
   up->add_option("--minutes", args->minutes, "Also stop after this wall time");
   up->add_option("--domain", args->domain, "DDS domain (default $CASRL_DOMAIN, else 0)");
   up->add_option("--max-policy-lag", args->max_policy_lag, "Learner drops transitions older than this many versions")
+      ->capture_default_str();
+  up->add_option("--prefetch", args->prefetch,
+                 "Extra quotas workers collect while an update runs (0: on-policy like casrl train)")
       ->capture_default_str();
   up->add_option("--discovery-timeout", args->discovery_timeout_s, "Seconds to wait for every worker to match")
       ->capture_default_str();

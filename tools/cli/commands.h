@@ -37,6 +37,8 @@ struct DdsBenchArgs {
   std::string role;
   int id = 1;
   std::string out_dir;
+  int prefetch = 0;
+  int reps = 3;
 };
 void run_dds_bench(const std::string& what, const DdsBenchArgs& a);
 
