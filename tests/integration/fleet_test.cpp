@@ -5,6 +5,7 @@
 // launcher trains to a target and leaves a checkpoint.
 #include <casrl.h>
 #include <catch2/catch.hpp>
+#include <httplib.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -322,4 +323,63 @@ TEST_CASE("casrl fleet up trains to the requested update and leaves a checkpoint
   REQUIRE(ck.update() == 40);
   REQUIRE(fs::exists(run / "worker-1.log"));
   REQUIRE(fs::exists(run / "worker-2.log"));
+}
+
+TEST_CASE("Ctrl-C on casrl fleet up stops every process cleanly and the learner checkpoints what it reached",
+          "[fleet]") {
+  Fleet f(kDomainBase + 8, "fleet-sigint");
+  const auto run = f.dir() / "fleet-run";
+  auto& fleet = f.start("fleet", {casrl::testing::kCliExe, "fleet", "up", "--workers", "2", "--preset", "tiny",
+                                  "--updates", "100000", "--run-dir", run.string(), "--domain",
+                                  std::to_string(kDomainBase + 8)});
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 3 && s.workers.size() >= 2; }, 60));
+  std::set<int> pids;
+  for (const auto& [id, w] : f.snapshot().workers) pids.insert(w.status.pid());
+  fleet.signal(SIGINT);
+  const auto st = fleet.wait(60);
+  INFO(f.all_logs());
+  REQUIRE(st.has_value());
+  REQUIRE(casrl::exited_ok(*st));
+  const casrl::config::Checkpoint ck = casrl::config::read_checkpoint(run / "checkpoint.ckpt");
+  REQUIRE(ck.update() >= 3);
+  REQUIRE(casrl::testing::slurp(run / "learner.log").find("checkpoint") != std::string::npos);
+  for (int pid : pids) REQUIRE(::kill(pid, 0) == -1);  // the workers are gone too
+  for (int id : {1, 2}) {
+    REQUIRE(casrl::testing::slurp(run / ("worker-" + std::to_string(id) + ".log")).find("stopped") !=
+            std::string::npos);
+  }
+}
+
+TEST_CASE("casrl monitor --prometheus serves the fleet's numbers on localhost", "[fleet]") {
+  Fleet f(kDomainBase + 9, "prometheus");
+  f.start_learner();
+  f.start_worker(1);
+  REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 2 && Fleet::version(s, 1) >= 1; }, 60));
+  // A free port: bind 0, read it back, release it.
+  httplib::Server probe;
+  const int port = probe.bind_to_any_port("127.0.0.1");
+  REQUIRE(port > 0);
+  probe.stop();
+  auto& mon = f.start("monitor", {casrl::testing::kCliExe, "monitor", "--domain", std::to_string(kDomainBase + 9),
+                                  "--prometheus", std::to_string(port), "--duration", "60"});
+  httplib::Client client("127.0.0.1", port);
+  std::string body;
+  const bool served = f.wait_for(
+      [&](const auto&) {
+        auto res = client.Get("/metrics");
+        if (!res || res->status != 200) return false;
+        body = res->body;
+        return body.find("casrl_worker_policy_version{worker=\"1\"}") != std::string::npos &&
+               body.find("casrl_learner_update ") != std::string::npos;
+      },
+      30);
+  INFO(f.all_logs() << body);
+  REQUIRE(served);
+  REQUIRE(body.find("# TYPE casrl_learner_samples_per_second gauge") != std::string::npos);
+  REQUIRE(body.find("casrl_worker_up{worker=\"1\"} 1") != std::string::npos);
+  REQUIRE(body.find("casrl_learner_dropped_total{reason=\"malformed\"} 0") != std::string::npos);
+  mon.signal(SIGTERM);
+  const auto st = mon.wait(20);
+  REQUIRE(st.has_value());
+  REQUIRE(casrl::exited_ok(*st));
 }
