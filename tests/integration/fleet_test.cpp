@@ -383,3 +383,30 @@ TEST_CASE("casrl monitor --prometheus serves the fleet's numbers on localhost", 
   REQUIRE(st.has_value());
   REQUIRE(casrl::exited_ok(*st));
 }
+
+TEST_CASE("a learner refuses a corrupt checkpoint in its run folder, names it, and leaves it untouched", "[fleet]") {
+  Fleet f(kDomainBase + 10, "corrupt");
+  fs::create_directories(f.run_dir());
+  const fs::path ck = f.run_dir() / "checkpoint.ckpt";
+  {
+    std::ofstream out(ck, std::ios::binary);
+    out << "CASRLCKP this is not a checkpoint";
+  }
+  const std::string before = casrl::testing::slurp(ck);
+  auto& learner = f.start_learner();
+  const auto st = learner.wait(30);
+  INFO(f.all_logs());
+  REQUIRE(st.has_value());
+  REQUIRE(WIFEXITED(*st));
+  REQUIRE(WEXITSTATUS(*st) == 3);  // input error
+  REQUIRE(f.log("learner").find(ck.string()) != std::string::npos);
+  REQUIRE(casrl::testing::slurp(ck) == before);
+  // And a bad configuration key is a usage error naming the key, before anything is written.
+  auto& bad = f.start("bad-learner", {casrl::testing::kLearnerExe, "--run-dir", (f.dir() / "other").string(),
+                                      "--set", "ppo.no_such_key=1"});
+  const auto bst = bad.wait(30);
+  REQUIRE(bst.has_value());
+  REQUIRE(WEXITSTATUS(*bst) == 2);
+  REQUIRE(f.log("bad-learner").find("no_such_key") != std::string::npos);
+  REQUIRE_FALSE(fs::exists(f.dir() / "other"));
+}
