@@ -60,7 +60,8 @@ struct Shared {
   int max_lag = 3;
   transport::DecodeLimits limits;
   // counters (wire::LearnerStats fields)
-  std::uint64_t batches = 0, transitions = 0;
+  std::uint64_t batches = 0, transitions = 0, batches_lost = 0;
+  std::map<std::uint64_t, std::uint64_t> next_seq;  // worker session -> next expected batch seq
   std::uint64_t malformed = 0, nonfinite = 0, wrong_net = 0, unknown_version = 0, stale = 0, overflow = 0;
   std::array<std::uint64_t, kLagBins> lag_hist{};
   std::map<std::uint32_t, WorkerSeen> workers;
@@ -70,6 +71,12 @@ struct Shared {
     transport::DecodeResult r = transport::decode_batch(b, limits);
     std::lock_guard<std::mutex> lock(mu);
     ++batches;
+    // Sequence gaps per worker session: batches DDS did not deliver (KEEP_LAST history overwritten).
+    auto [it, fresh] = next_seq.emplace(b.worker_session(), b.seq() + 1);
+    if (!fresh) {
+      if (b.seq() >= it->second) batches_lost += b.seq() - it->second;
+      it->second = std::max(it->second, b.seq() + 1);
+    }
     if (r.reject != transport::Reject::kNone) {
       switch (r.reject) {
         case transport::Reject::kMalformed: ++malformed; break;
@@ -258,6 +265,7 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
       std::lock_guard<std::mutex> lock(sh.mu);
       st.queue_depth(static_cast<std::uint32_t>(sh.queue.size()));
       st.batches_received(sh.batches);
+      st.batches_lost(sh.batches_lost);
       st.transitions_received(sh.transitions);
       st.lag_hist().assign(sh.lag_hist.begin(), sh.lag_hist.end());
       st.dropped_malformed(sh.malformed);

@@ -66,9 +66,10 @@ std::string render_text(const FleetSnapshot& s) {
     for (std::size_t i = 0; i < l.lag_hist().size(); ++i) {
       hist += fmt::format("{}{}{}:{}", i ? " " : "", i, i + 1 == l.lag_hist().size() ? "+" : "", l.lag_hist()[i]);
     }
-    o += fmt::format("          queue {} | memory {}/{} | batches {} | lag mean {:.2f} max {} (bound {}) | lag {}\n",
-                     l.queue_depth(), l.memory_fill(), l.memory_size(), l.batches_received(), l.lag_mean(),
-                     l.lag_max(), l.max_policy_lag(), hist);
+    o += fmt::format("          queue {} | memory {}/{} | batches {} (lost {}) | lag mean {:.2f} max {} (bound {}) | "
+                     "lag {}\n",
+                     l.queue_depth(), l.memory_fill(), l.memory_size(), l.batches_received(), l.batches_lost(),
+                     l.lag_mean(), l.lag_max(), l.max_policy_lag(), hist);
     o += fmt::format("          dropped {}: malformed {} non-finite {} wrong-net {} unknown-version {} stale {} "
                      "overflow {} | matched writers {}\n",
                      total_dropped(l), l.dropped_malformed(), l.dropped_nonfinite(), l.dropped_wrong_net(),
@@ -109,6 +110,8 @@ std::string render_prometheus(const FleetSnapshot& s) {
     o += fmt::format("casrl_learner_samples_total {}\n", l.samples_total());
     metric("casrl_learner_batches_received_total", "counter", "Trajectory batches received");
     o += fmt::format("casrl_learner_batches_received_total {}\n", l.batches_received());
+    metric("casrl_learner_batches_lost_total", "counter", "Trajectory batches DDS did not deliver (sequence gaps)");
+    o += fmt::format("casrl_learner_batches_lost_total {}\n", l.batches_lost());
     metric("casrl_learner_policy_lag_mean", "gauge", "Mean policy lag of the last update's memory");
     o += fmt::format("casrl_learner_policy_lag_mean {}\n", l.lag_mean());
     metric("casrl_learner_policy_lag_transitions_total", "counter", "Accepted transitions by policy lag");

@@ -53,6 +53,7 @@ TEST_CASE("a learner and two workers over DDS train and the workers' policy vers
   REQUIRE(s.learner->dropped_malformed() == 0);
   REQUIRE(s.learner->dropped_nonfinite() == 0);
   REQUIRE(s.learner->dropped_wrong_net() == 0);
+  REQUIRE(s.learner->batches_lost() == 0);  // flow control keeps the rate far below what DDS can carry
   std::uint64_t accepted = 0;
   for (auto n : s.learner->lag_hist()) accepted += n;
   REQUIRE(accepted >= 5 * 256);  // five memories of the tiny preset

@@ -22,6 +22,8 @@ transport::FleetSnapshot sample_snapshot() {
   l.lag_hist({100, 20, 3, 0});
   l.dropped_stale(5);
   l.dropped_malformed(2);
+  l.batches_received(40);
+  l.batches_lost(1);
   l.live_workers({1});
   l.lost_workers({2});
   s.learner = l;
@@ -50,6 +52,7 @@ TEST_CASE("the text view shows learner throughput, drops and every worker with l
   REQUIRE(t.find("update 17/100") != std::string::npos);
   REQUIRE(t.find("1834 samples/s in") != std::string::npos);  // {:.0f} of 1834.5 rounds to even
   REQUIRE(t.find("queue 12") != std::string::npos);
+  REQUIRE(t.find("batches 40 (lost 1)") != std::string::npos);
   REQUIRE(t.find("lag 0:100 1:20 2:3 3+:0") != std::string::npos);
   REQUIRE(t.find("dropped 7: malformed 2") != std::string::npos);
   REQUIRE(t.find("LOST") != std::string::npos);
@@ -61,6 +64,7 @@ TEST_CASE("the Prometheus exposition has typed metrics, labels and escaped label
   REQUIRE(p.find("# TYPE casrl_learner_samples_per_second gauge\ncasrl_learner_samples_per_second 1834.5\n") !=
           std::string::npos);
   REQUIRE(p.find("casrl_learner_update 17\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_batches_lost_total 1\n") != std::string::npos);
   REQUIRE(p.find("casrl_learner_dropped_total{reason=\"stale\"} 5\n") != std::string::npos);
   REQUIRE(p.find("casrl_learner_policy_lag_transitions_total{lag=\"3+\"} 0\n") != std::string::npos);
   REQUIRE(p.find("casrl_worker_up{worker=\"1\"} 1\n") != std::string::npos);

@@ -96,6 +96,7 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--versions", dds->versions, "dds: weight versions published")->capture_default_str();
   sub->add_option("--seconds", dds->seconds, "dds: trajectory run length")->capture_default_str();
   sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")->capture_default_str();
+  sub->add_option("--rate", dds->rate, "dds: transitions/s per trajectory publisher (0: flat out)")->capture_default_str();
   sub->add_option("--domain", dds->domain, "fleet/dds: DDS domain of the benchmark processes")->capture_default_str();
   sub->add_option("--out", dds->out_dir, "fleet: folder for the runs and logs (default: a temporary folder)");
   sub->add_option("--prefetch", dds->prefetch, "fleet: the fleet's --prefetch")->capture_default_str();

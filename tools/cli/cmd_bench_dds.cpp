@@ -244,7 +244,8 @@ void bench_dds(const DdsBenchArgs& a) {
       pubs.push_back(std::make_unique<Subprocess>(
           std::vector<std::string>{self_exe(), "bench", "dds-peer", "--role", "traj", "--preset", a.preset, "--domain",
                                    std::to_string(domain), "--seconds", fmt::format("{}", a.seconds), "--id",
-                                   std::to_string(i + 1)},
+                                   std::to_string(i + 1), "--rate", fmt::format("{}", a.rate), "--batch-kib",
+                                   std::to_string(a.batch_kib)},
           dir / fmt::format("traj{}-peer{}.log", k, i)));
     }
     std::uint64_t sent = 0;
@@ -261,9 +262,9 @@ void bench_dds(const DdsBenchArgs& a) {
     transport::wait_until([&] { std::lock_guard<std::mutex> lock(mu); return transitions >= sent; }, 5);
     std::lock_guard<std::mutex> lock(mu);
     const double el = std::max(1e-9, std::chrono::duration<double>(last - first).count());
-    fmt::print("trajectories: {} publisher process(es), {} KiB batches, {:.0f} s: {:.0f} transitions/s, {:.0f} MB/s, "
+    fmt::print("trajectories: {} publisher process(es), {} KiB batches, {}, {:.0f} s: {:.0f} transitions/s, {:.0f} MB/s, "
                "{:.0f} batches/s into one validating reader; received {:.1f}% of sent, {} rejected\n",
-               k, a.batch_kib, a.seconds, static_cast<double>(transitions) / el, static_cast<double>(bytes_in) / el / 1e6,
+               k, a.batch_kib, a.rate > 0 ? fmt::format("paced {:.0f} transitions/s each", a.rate) : "flat out", a.seconds, static_cast<double>(transitions) / el, static_cast<double>(bytes_in) / el / 1e6,
                static_cast<double>(batches) / el, sent ? 100.0 * static_cast<double>(transitions) / static_cast<double>(sent) : 0.0,
                rejected);
   }
@@ -314,9 +315,17 @@ void bench_peer(const DdsBenchArgs& a) {
     seg.steps.push_back(t);
   }
   const auto t0 = Clock::now();
-  while (!stop.load() && std::chrono::duration<double>(Clock::now() - t0).count() < a.seconds) {
+  std::uint64_t pushed = 0;
+  while (!stop.load()) {
+    const double el = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (el >= a.seconds) break;
+    if (a.rate > 0 && static_cast<double>(pushed) > a.rate * el) {  // paced: transitions per second
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+      continue;
+    }
     rl::Segment s = seg;
     pub.push(std::move(s));
+    pushed += seg.steps.size();
   }
   pub.flush();
   pub.wait_acked(10);

@@ -39,6 +39,7 @@ struct DdsBenchArgs {
   std::string out_dir;
   int prefetch = 0;
   int reps = 3;
+  double rate = 0;
 };
 void run_dds_bench(const std::string& what, const DdsBenchArgs& a);
 
