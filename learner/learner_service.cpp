@@ -235,6 +235,8 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
   std::int64_t lag_max = 0;
   std::int64_t session_samples = 0;
   std::deque<std::pair<double, std::int64_t>> consumed;  // (time, samples_total) for the rates
+  double prev_stats_s = 0;
+  std::uint64_t prev_received = 0;
   auto publish_stats = [&] {
     wire::LearnerStats st;
     st.learner_session(session);
@@ -267,6 +269,12 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
       st.batches_received(sh.batches);
       st.batches_lost(sh.batches_lost);
       st.transitions_received(sh.transitions);
+      const double now_s = seconds_since(t0);
+      if (now_s > prev_stats_s) {
+        st.received_per_s(static_cast<double>(sh.transitions - prev_received) / (now_s - prev_stats_s));
+      }
+      prev_stats_s = now_s;
+      prev_received = sh.transitions;
       st.lag_hist().assign(sh.lag_hist.begin(), sh.lag_hist.end());
       st.dropped_malformed(sh.malformed);
       st.dropped_nonfinite(sh.nonfinite);

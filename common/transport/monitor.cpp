@@ -58,10 +58,11 @@ std::string render_text(const FleetSnapshot& s) {
   } else {
     const wire::LearnerStats& l = *s.learner;
     const std::string target = l.target_updates() > 0 ? fmt::format("/{}", l.target_updates()) : std::string();
-    o += fmt::format("learner   {}{} | update {}{} | {:.0f} samples/s in | {:.2f} updates/s | update {:.3f} s | "
-                     "wall {:.0f} s\n",
+    o += fmt::format("learner   {}{} | update {}{} | {:.0f} samples/s in, {:.0f} consumed | {:.2f} updates/s | "
+                     "update {:.3f} s | wall {:.0f} s\n",
                      l.state(), s.learner_lost ? fmt::format(" (LOST, silent {:.0f} s)", s.learner_silent_s) : "",
-                     l.update(), target, l.samples_per_s(), l.updates_per_s(), l.update_s(), l.wall_s());
+                     l.update(), target, l.received_per_s(), l.samples_per_s(), l.updates_per_s(), l.update_s(),
+                     l.wall_s());
     std::string hist;
     for (std::size_t i = 0; i < l.lag_hist().size(); ++i) {
       hist += fmt::format("{}{}{}:{}", i ? " " : "", i, i + 1 == l.lag_hist().size() ? "+" : "", l.lag_hist()[i]);
@@ -100,6 +101,8 @@ std::string render_prometheus(const FleetSnapshot& s) {
     o += fmt::format("casrl_learner_update {}\n", l.update());
     metric("casrl_learner_samples_per_second", "gauge", "Transitions consumed by updates per second");
     o += fmt::format("casrl_learner_samples_per_second {}\n", l.samples_per_s());
+    metric("casrl_learner_received_per_second", "gauge", "Transitions arriving per second (accepted or not)");
+    o += fmt::format("casrl_learner_received_per_second {}\n", l.received_per_s());
     metric("casrl_learner_updates_per_second", "gauge", "Updates per second");
     o += fmt::format("casrl_learner_updates_per_second {}\n", l.updates_per_s());
     metric("casrl_learner_update_seconds", "gauge", "Duration of the last update");

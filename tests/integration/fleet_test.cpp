@@ -54,6 +54,7 @@ TEST_CASE("a learner and two workers over DDS train and the workers' policy vers
   REQUIRE(s.learner->dropped_nonfinite() == 0);
   REQUIRE(s.learner->dropped_wrong_net() == 0);
   REQUIRE(s.learner->batches_lost() == 0);  // flow control keeps the rate far below what DDS can carry
+  REQUIRE(s.learner->dropped_overflow() == 0);  // ... and the workers deliver only what the memory needs
   std::uint64_t accepted = 0;
   for (auto n : s.learner->lag_hist()) accepted += n;
   REQUIRE(accepted >= 5 * 256);  // five memories of the tiny preset
@@ -253,6 +254,21 @@ TEST_CASE("malformed, non-finite, foreign and stale samples from a test publishe
   REQUIRE(f.log("learner").find("malformed trajectory batch from worker 900") != std::string::npos);
 }
 
+TEST_CASE("without flow control the workers' surplus overflows the bounded intake queue and is counted",
+          "[fleet]") {
+  Fleet f(kDomainBase + 11, "overflow");
+  f.start_learner({"--no-flow-control", "--queue", "300"});
+  f.start_worker(1);
+  f.start_worker(2);
+  const bool overflowed = f.wait_for(
+      [](const auto& s) { return Fleet::update(s) >= 5 && s.learner->dropped_overflow() > 0; }, 60);
+  INFO(f.all_logs());
+  REQUIRE(overflowed);
+  const auto l = *f.snapshot().learner;
+  REQUIRE(l.queue_depth() <= 300);
+  REQUIRE(f.proc("learner").running());
+}
+
 TEST_CASE("casrl scenario set changes what a running worker simulates, and only that worker", "[fleet]") {
   Fleet f(kDomainBase + 6, "scenario");
   std::mutex mu;
@@ -304,24 +320,26 @@ TEST_CASE("casrl fleet up trains to the requested update and leaves a checkpoint
   Fleet f(kDomainBase + 7, "fleet-up");
   const auto run = f.dir() / "fleet-run";
   auto& fleet = f.start("fleet", {casrl::testing::kCliExe, "fleet", "up", "--workers", "2", "--preset", "tiny",
-                                  "--updates", "40", "--set", "ppo.memory_size=1024", "--run-dir", run.string(),
+                                  "--updates", "150", "--set", "ppo.memory_size=1024", "--run-dir", run.string(),
                                   "--domain", std::to_string(kDomainBase + 7)});
   // While it runs: the monitor's one-shot view shows the learner and both workers.
   REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 1 && s.workers.size() >= 2; }, 60));
   auto& mon = f.start("monitor", {casrl::testing::kCliExe, "monitor", "--once", "--domain",
                                   std::to_string(kDomainBase + 7)});
   REQUIRE(mon.wait(30).has_value());
+  const bool still_running = fleet.running();  // the monitor must have seen a live fleet
   const auto st = fleet.wait(120);
   INFO(f.all_logs());
   REQUIRE(st.has_value());
   REQUIRE(casrl::exited_ok(*st));
   const std::string view = f.log("monitor");
-  REQUIRE(view.find("learner   ") != std::string::npos);
-  REQUIRE(view.find("samples/s in") != std::string::npos);
+  REQUIRE(still_running);
+  REQUIRE(view.find("learner   training") != std::string::npos);
+  REQUIRE(view.find("samples/s in,") != std::string::npos);
   REQUIRE(view.find("family=mixed") != std::string::npos);
   REQUIRE(f.log("fleet").find("fleet up: learner matched 2 workers") != std::string::npos);
   const casrl::config::Checkpoint ck = casrl::config::read_checkpoint(run / "checkpoint.ckpt");
-  REQUIRE(ck.update() == 40);
+  REQUIRE(ck.update() == 150);
   REQUIRE(fs::exists(run / "worker-1.log"));
   REQUIRE(fs::exists(run / "worker-2.log"));
 }

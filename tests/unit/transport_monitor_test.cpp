@@ -15,6 +15,7 @@ transport::FleetSnapshot sample_snapshot() {
   l.update(17);
   l.target_updates(100);
   l.samples_per_s(1834.5);
+  l.received_per_s(2100);
   l.updates_per_s(1.8);
   l.update_s(0.51);
   l.queue_depth(12);
@@ -50,7 +51,7 @@ transport::FleetSnapshot sample_snapshot() {
 TEST_CASE("the text view shows learner throughput, drops and every worker with lost ones marked", "[monitor]") {
   const std::string t = transport::render_text(sample_snapshot());
   REQUIRE(t.find("update 17/100") != std::string::npos);
-  REQUIRE(t.find("1834 samples/s in") != std::string::npos);  // {:.0f} of 1834.5 rounds to even
+  REQUIRE(t.find("2100 samples/s in, 1834 consumed") != std::string::npos);  // {:.0f} of 1834.5 rounds to even
   REQUIRE(t.find("queue 12") != std::string::npos);
   REQUIRE(t.find("batches 40 (lost 1)") != std::string::npos);
   REQUIRE(t.find("lag 0:100 1:20 2:3 3+:0") != std::string::npos);
