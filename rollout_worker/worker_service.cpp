@@ -95,6 +95,7 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
   std::int64_t version = -1;
   std::uint64_t learner_session = 0;
   std::uint64_t last_command = 0;
+  std::string last_command_error;
   std::uint64_t seed = cfg.seed();
   ScenarioOverride ov;
   std::string scenario_id = describe(effective_scenario(cfg, 1, ov), seed);
@@ -125,6 +126,7 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
     st.episodes(static_cast<std::uint64_t>(episodes));
     st.goal_rate(goal_rate);
     st.last_command_id(last_command);
+    st.last_command_error(last_command_error);
     st.pid(static_cast<std::int32_t>(getpid()));
     st.host(hostname());
     st.send_time_ns(transport::monotonic_ns());
@@ -213,9 +215,13 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
         todo.swap(commands);
       }
       for (const wire::ScenarioCommand& c : todo) {
+        if (c.command_id() <= last_command) continue;  // a resend of what is applied (ids increase)
         const std::string err = transport::check_command(c);
         if (!err.empty()) {
           spdlog::error("worker {}: ignored scenario command {}: {}", opt.worker_id, c.command_id(), err);
+          last_command = c.command_id();  // refused once is refused: resends are not logged again
+          last_command_error = err;
+          heartbeat(true);
           continue;
         }
         if (!c.family().empty()) ov.family = c.family();
@@ -227,6 +233,7 @@ int run_worker(const config::TrainConfig& cfg, const WorkerOptions& opt) {
         }
         set_scenario();
         last_command = c.command_id();
+        last_command_error.clear();
         spdlog::info("worker {}: scenario command {} applied: {}", opt.worker_id, c.command_id(), scenario_id);
         heartbeat(true);
       }

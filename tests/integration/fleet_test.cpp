@@ -306,6 +306,21 @@ TEST_CASE("casrl scenario set changes what a running worker simulates, and only 
   const std::int64_t v = Fleet::version(f.snapshot(), 2);
   REQUIRE(f.wait_for([v](const auto& s) { return Fleet::version(s, 2) >= v + 2; }, 60));
 
+  // --all reaches every worker.
+  auto& all = f.start("all-cli", {casrl::testing::kCliExe, "scenario", "set", "--all", "--seed", "11", "--domain",
+                                  std::to_string(kDomainBase + 6)});
+  const auto ast = all.wait(60);
+  INFO(f.log("all-cli"));
+  INFO(casrl::transport::render_text(f.snapshot()));
+  REQUIRE(ast.has_value());
+  REQUIRE(casrl::exited_ok(*ast));
+  REQUIRE(f.wait_for(
+      [](const auto& s) {
+        return s.workers.at(1).status.scenario_id().find("seed=11") != std::string::npos &&
+               s.workers.at(2).status.scenario_id() == "family=circle agents=3-5 mix=0.00/1.00/0.00 seed=11";
+      },
+      10));
+
   // A bad command is refused by the CLI with a message naming the problem (nothing is sent).
   auto& bad = f.start("bad-cli", {casrl::testing::kCliExe, "scenario", "set", "--worker", "2", "--family", "maze",
                                   "--domain", std::to_string(kDomainBase + 6)});
@@ -313,6 +328,26 @@ TEST_CASE("casrl scenario set changes what a running worker simulates, and only 
   REQUIRE(bst.has_value());
   REQUIRE(WEXITSTATUS(*bst) == 2);
   REQUIRE(f.log("bad-cli").find("unknown scenario family 'maze'") != std::string::npos);
+
+  // A bad command from another sender reaches the worker, which refuses it, says why and runs on unchanged.
+  transport::Writer<wire::ScenarioCommand> raw(f.participant(), transport::Topic::kScenarioCommands);
+  REQUIRE(casrl::transport::wait_until([&] { return raw.matched() >= 2; }, 20));
+  wire::ScenarioCommand c;
+  c.worker_id(1);
+  c.command_id(std::numeric_limits<std::uint64_t>::max() - 1);
+  c.min_agents(5);
+  c.max_agents(2);
+  const std::string unchanged = f.snapshot().workers.at(1).status.scenario_id();
+  const bool refused = f.wait_for(
+      [&](const auto& s) {
+        raw.write(c);  // resent until seen, as the CLI does
+        return s.workers.at(1).status.last_command_id() == c.command_id();
+      },
+      20);
+  REQUIRE(refused);
+  REQUIRE(f.snapshot().workers.at(1).status.last_command_error().find("agent range 5-2") != std::string::npos);
+  REQUIRE(f.snapshot().workers.at(1).status.scenario_id() == unchanged);
+  REQUIRE(f.log("worker-1").find("ignored scenario command") != std::string::npos);
 }
 
 TEST_CASE("casrl fleet up trains to the requested update and leaves a checkpoint; monitor shows it live",
@@ -401,6 +436,18 @@ TEST_CASE("casrl monitor --prometheus serves the fleet's numbers on localhost", 
   const auto st = mon.wait(20);
   REQUIRE(st.has_value());
   REQUIRE(casrl::exited_ok(*st));
+}
+
+TEST_CASE("a second learner on the same domain is reported by the first", "[fleet]") {
+  Fleet f(kDomainBase + 12, "two-learners");
+  f.start_learner();
+  REQUIRE(f.wait_for([](const auto& s) { return s.learner.has_value(); }, 30));
+  f.start("learner-b", {casrl::testing::kLearnerExe, "--run-dir", (f.dir() / "run-b").string(), "--preset", "tiny",
+                        "--domain", std::to_string(kDomainBase + 12), "--no-progress"});
+  const bool warned = f.wait_for(
+      [&](const auto&) { return f.log("learner").find("another learner") != std::string::npos; }, 30);
+  INFO(f.all_logs());
+  REQUIRE(warned);
 }
 
 TEST_CASE("a learner refuses a corrupt checkpoint in its run folder, names it, and leaves it untouched", "[fleet]") {

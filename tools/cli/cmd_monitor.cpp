@@ -160,7 +160,6 @@ void run_scenario_set(const ScenarioArgs& a) {
                             a.all ? std::string("*") : std::to_string(a.worker), domain, a.timeout_s,
                             known.empty() ? " none" : known));
   }
-  if (!writer.write(cmd) || !writer.wait_acked(a.timeout_s)) throw Error("the scenario command was not acknowledged");
   auto applied = [&] {
     const auto s = observer.snapshot();
     for (const auto& [id, w] : s.workers) {
@@ -168,12 +167,29 @@ void run_scenario_set(const ScenarioArgs& a) {
     }
     return true;
   };
-  if (!transport::wait_until(applied, a.timeout_s, &stop)) {
-    throw Error("the worker received the command but did not report it applied (see its log)");
+  // Resent (same id; workers apply an id once) until every target reports it applied: a reader that matched
+  // this writer later than the writer matched it can miss a volatile sample.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.timeout_s);
+  bool done = false;
+  while (!done && !stop.load() && std::chrono::steady_clock::now() < deadline) {
+    if (!writer.write(cmd)) spdlog::warn("the scenario command was not accepted by DDS; retrying");
+    writer.wait_acked(1.0);
+    done = transport::wait_until(applied, 1.0, &stop);
   }
+  if (!done) {
+    throw Error(fmt::format("the scenario command was not reported applied within {:.0f} s (see the worker's log)",
+                            a.timeout_s));
+  }
+  std::string refused;
   for (const auto& [id, w] : observer.snapshot().workers) {
-    if (a.all || id == a.worker) fmt::print("worker {}: {} (command {})\n", id, w.status.scenario_id(), cmd.command_id());
+    if (!(a.all || id == a.worker) || w.lost) continue;
+    if (w.status.last_command_id() == cmd.command_id() && !w.status.last_command_error().empty()) {
+      refused += fmt::format(" worker {}: {};", id, w.status.last_command_error());
+    } else {
+      fmt::print("worker {}: {} (command {})\n", id, w.status.scenario_id(), cmd.command_id());
+    }
   }
+  if (!refused.empty()) throw InputError("the scenario command was refused:" + refused);
 }
 
 }  // namespace
