@@ -147,9 +147,24 @@ void run_scenario_set(const ScenarioArgs& a) {
   transport::FleetObserver observer(participant);
   transport::Writer<wire::ScenarioCommand> writer(participant, transport::Topic::kScenarioCommands);
   // The target must be known (heartbeat) and matched before the command is sent (commands are not kept).
+  // --all: the learner's list of live workers is the fleet (heartbeats arrive one by one); without a learner,
+  // the workers heard from in the first 2 s.
+  const auto t_start = std::chrono::steady_clock::now();
   auto targets_known = [&] {
     const auto s = observer.snapshot();
-    if (a.all) return !s.workers.empty() && writer.matched() >= static_cast<int>(s.workers.size());
+    if (a.all) {
+      std::size_t want = 0;
+      if (s.learner) {
+        for (std::uint32_t id : s.learner->live_workers()) {
+          if (s.workers.count(id) == 0) return false;
+        }
+        want = s.learner->live_workers().size();
+      } else if (std::chrono::steady_clock::now() - t_start < std::chrono::seconds(2)) {
+        return false;
+      }
+      want = std::max(want, s.workers.size());
+      return want > 0 && writer.matched() >= static_cast<int>(want);
+    }
     auto it = s.workers.find(a.worker);
     return it != s.workers.end() && !it->second.lost && writer.matched() >= 1;
   };
