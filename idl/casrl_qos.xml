@@ -19,11 +19,30 @@
     </transport_descriptor>
   </transport_descriptors>
 
+  <!-- Default: UDPv4 only (also between processes on one host). Fast DDS 2.9's SHM transport can stop delivering
+       to a process that replaced a SIGKILLed one on the same host (zombie SHM ports; upstream Fast-DDS #5053,
+       PR #4728), which broke worker restarts in our fault tests; UDP on loopback has no such state. -->
   <participant profile_name="casrl_participant">
     <rtps>
       <builtin>
         <discovery_config>
           <!-- A killed peer is dropped after ~3 s, so a dead reader cannot stall a reliable writer for long. -->
+          <leaseDuration><sec>3</sec><nanosec>0</nanosec></leaseDuration>
+          <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+      <userTransports>
+        <transport_id>casrl_udp</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+  <!-- CASRL_DDS_PARTICIPANT=casrl_participant_shm: SHM (32 MiB segment) + UDPv4, for large weights on one host when
+       no process is ever SIGKILLed and restarted (see above). -->
+  <participant profile_name="casrl_participant_shm">
+    <rtps>
+      <builtin>
+        <discovery_config>
           <leaseDuration><sec>3</sec><nanosec>0</nanosec></leaseDuration>
           <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
         </discovery_config>

@@ -164,8 +164,10 @@ Participant::Participant(const DdsOptions& opt, const std::string& name) : impl_
   load_qos_profiles();
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   fdds::DomainParticipantQos qos;
-  if (factory->get_participant_qos_from_profile("casrl_participant", qos) != ReturnCode_t::RETCODE_OK) {
-    throw InputError("QoS profiles have no participant profile 'casrl_participant'");
+  const char* env = std::getenv("CASRL_DDS_PARTICIPANT");
+  const std::string profile = env != nullptr && *env != '\0' ? env : "casrl_participant";
+  if (factory->get_participant_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK) {
+    throw InputError("QoS profiles have no participant profile '" + profile + "' (CASRL_DDS_PARTICIPANT)");
   }
   qos.name(name);
   impl_->participant = factory->create_participant(static_cast<fdds::DomainId_t>(opt.domain_id), qos);
