@@ -13,6 +13,7 @@
 #include <map>
 #include <mutex>
 #include <random>
+#include <set>
 #include <thread>
 
 #include "config/checkpoint.h"
@@ -196,6 +197,19 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
                                                        [&sh](wire::TrajectoryBatch& b) { sh.intake(b); });
   transport::Reader<wire::WorkerStatus> status_reader(participant, transport::Topic::kWorkerStatus,
                                                       [&sh](wire::WorkerStatus& st) { sh.heartbeat(st); });
+  // Two learners on one domain would make every worker flip between their weights: say so, loudly.
+  std::mutex other_mu;
+  std::set<std::uint64_t> other_learners;
+  transport::Reader<wire::LearnerStats> peer_reader(
+      participant, transport::Topic::kLearnerStats, [&](wire::LearnerStats& st) {
+        if (st.learner_session() == session) return;
+        std::lock_guard<std::mutex> lock(other_mu);
+        if (other_learners.insert(st.learner_session()).second) {
+          spdlog::error("another learner (session {:016x}, update {}) runs on DDS domain {}: workers will mix both "
+                        "policies; give each fleet its own --domain",
+                        st.learner_session(), st.update(), opt.domain);
+        }
+      });
   // Each worker's share of the next memory, less what is already queued (so a backlog, e.g. from workers that
   // joined on the first version's full quota, drains instead of ageing). At least 1 worker is assumed, so a
   // first joiner fills the memory alone.
