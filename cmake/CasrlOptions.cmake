@@ -33,3 +33,18 @@ function(casrl_library name)
   target_link_libraries(casrl_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   casrl_warnings(casrl_${name})
 endfunction()
+
+# casrl_process(<name> EXE <output name> SERVICE <sources> MAIN <main.cpp>): a process folder = a service library
+# (casrl_<name>_service, linked by tests or other mains) and a thin executable.
+function(casrl_process name)
+  cmake_parse_arguments(ARG "" "EXE;MAIN" "SERVICE;DEPS" ${ARGN})
+  add_library(casrl_${name}_service STATIC ${ARG_SERVICE})
+  target_link_libraries(casrl_${name}_service PUBLIC ${ARG_DEPS} PRIVATE spdlog::spdlog fmt::fmt)
+  casrl_warnings(casrl_${name}_service)
+  add_executable(casrl_${name} ${ARG_MAIN})
+  set_target_properties(casrl_${name} PROPERTIES OUTPUT_NAME ${ARG_EXE})
+  target_link_libraries(casrl_${name} PRIVATE casrl_${name}_service CLI11::CLI11 spdlog::spdlog)
+  casrl_warnings(casrl_${name})
+  # g++ 12 reports a false null dereference inside CLI11::detail::split (inlined std::vector code).
+  target_compile_options(casrl_${name} PRIVATE -Wno-null-dereference)
+endfunction()

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "config/config.h"
+#include "core/cli_main.h"
 #include "core/error.h"
 #include "core/signals.h"
 #include "learner_service.h"
@@ -35,8 +36,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-flow-control", unlimited, "Let workers collect without limit (surplus is dropped)");
   bool quiet = false;
   app.add_flag("--no-progress", quiet, "No progress line");
-  try {
-    app.parse(argc, argv);
+  return casrl::run_cli(app, argc, argv, [&] {
     const casrl::config::TrainConfig cfg = casrl::config::compose(preset, config_file, overrides);
     if (opt.max_policy_lag < 0) throw casrl::UsageError("--max-policy-lag must be >= 0");
     opt.run_dir = run_dir;
@@ -47,11 +47,6 @@ int main(int argc, char** argv) {
     opt.stop = &casrl::install_stop_handlers();
     const auto s = casrl::learner::run_learner(cfg, opt);
     spdlog::info("learner stopped at update {} ({} samples consumed in {:.1f} s)", s.update, s.samples, s.wall_s);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : casrl::kExitUsage;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return casrl::exit_code_for(e);
-  }
-  return 0;
+    return 0;
+  });
 }

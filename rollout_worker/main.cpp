@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "config/config.h"
+#include "core/cli_main.h"
 #include "core/error.h"
 #include "core/signals.h"
 #include "transport/dds.h"
@@ -25,20 +26,14 @@ int main(int argc, char** argv) {
   app.add_option("--max-steps", opt.max_steps, "Stop after this many learning-agent decisions (0: run)");
   bool quiet = false;
   app.add_flag("--no-progress", quiet, "No progress line");
-  try {
-    app.parse(argc, argv);
+  return casrl::run_cli(app, argc, argv, [&] {
     const casrl::config::TrainConfig cfg = casrl::config::compose(preset, config_file, overrides);
     if (opt.batch_kib < 1 || opt.batch_kib > 4096) throw casrl::UsageError("--batch-kib must be in [1, 4096]");
-    if (opt.num_envs < 0 || opt.num_envs > 4096) throw casrl::UsageError("--envs must be in [1, 4096]");
+    if (opt.num_envs < 0 || opt.num_envs > 4096) throw casrl::UsageError("--envs must be in [0, 4096] (0: the configuration's ppo.num_envs)");
     if (opt.worker_id == 0xFFFFFFFFU) throw casrl::UsageError("--id 4294967295 is reserved (every worker)");
     opt.domain = casrl::transport::resolve_domain(domain);
     opt.progress = !quiet;
     opt.stop = &casrl::install_stop_handlers();
     return casrl::worker::run_worker(cfg, opt);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : casrl::kExitUsage;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return casrl::exit_code_for(e);
-  }
+  });
 }

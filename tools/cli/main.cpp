@@ -4,6 +4,7 @@
 #include <exception>
 
 #include "commands.h"
+#include "core/cli_main.h"
 #include "core/error.h"
 
 namespace casrl::cli {
@@ -30,13 +31,6 @@ int main(int argc, char** argv) {
   casrl::cli::add_fleet_command(app);
   casrl::cli::add_monitor_command(app);
   casrl::cli::add_scenario_command(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : casrl::kExitUsage;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return casrl::exit_code_for(e);
-  }
-  return 0;
+  // Subcommands run in their parse callbacks.
+  return casrl::run_cli(app, argc, argv, [] { return 0; });
 }

@@ -1,0 +1,26 @@
+#pragma once
+// The end of every casrl main(): parse, run, and turn errors into a logged message and an exit code
+// (CLI11 parse errors: its own message, exit 2; casrl::Error subclasses: their code, see core/error.h).
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <exception>
+#include <functional>
+
+#include "core/error.h"
+
+namespace casrl {
+
+inline int run_cli(CLI::App& app, int argc, char** argv, const std::function<int()>& body) {
+  try {
+    app.parse(argc, argv);
+    return body();
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return exit_code_for(e);
+  }
+}
+
+}  // namespace casrl
