@@ -135,15 +135,7 @@ struct Session {
   double wall_before_s = 0;
 
   void save(const fs::path& path, double wall_s) const {
-    config::Checkpoint ck;
-    ck.set_schema_version(config::kCheckpointSchemaVersion);
-    *ck.mutable_config() = cfg;
-    ck.set_update(update);
-    core->save(ck);
-    *ck.mutable_stats() = stats;
-    ck.mutable_stats()->set_wall_time_s(wall_before_s + wall_s);
-    ck.set_created_unix_s(static_cast<std::int64_t>(std::time(nullptr)));
-    config::write_checkpoint(path, ck);
+    config::write_checkpoint(path, core->checkpoint(update, stats, wall_before_s + wall_s));
   }
 };
 
@@ -158,14 +150,7 @@ LearnerSummary run_learner(const config::TrainConfig& cfg_in, const LearnerOptio
   if (fs::exists(ckpt)) {
     // A restart: the checkpoint's method wins; run-length settings come from this invocation.
     const config::Checkpoint ck = config::read_checkpoint(ckpt);
-    if (config::config_hash(ck.config()) != config::config_hash(s.cfg)) {
-      spdlog::warn("resuming with the configuration stored in {} (it differs from the command line's)", ckpt.string());
-    }
-    config::TrainConfig c = ck.config();
-    c.set_updates(s.cfg.updates());
-    c.set_checkpoint_every(s.cfg.checkpoint_every());
-    c.set_threads(s.cfg.threads());
-    s.cfg = c;
+    s.cfg = rl::resume_config(ck, s.cfg, ckpt.string());
     s.core = std::make_unique<rl::LearnerCore>(s.cfg);
     s.core->restore(ck, ckpt.string());
     s.update = ck.update();

@@ -1,6 +1,9 @@
 #include "rl/learner_core.h"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <ctime>
 
 #include <algorithm>
 
@@ -95,6 +98,32 @@ void LearnerCore::save(config::Checkpoint& ck) const {
   auto* rs = ck.add_streams();
   rs->set_name("learner");
   rs->set_state(rng_.state());
+}
+
+config::Checkpoint LearnerCore::checkpoint(std::int64_t update, const config::RunningStats& stats,
+                                           double wall_time_s) const {
+  config::Checkpoint ck;
+  ck.set_schema_version(config::kCheckpointSchemaVersion);
+  *ck.mutable_config() = cfg_;
+  ck.set_update(update);
+  save(ck);
+  *ck.mutable_stats() = stats;
+  ck.mutable_stats()->set_wall_time_s(wall_time_s);
+  ck.set_created_unix_s(static_cast<std::int64_t>(std::time(nullptr)));
+  return ck;
+}
+
+config::TrainConfig resume_config(const config::Checkpoint& ck, const config::TrainConfig& invoked,
+                                  const std::string& source) {
+  if (config::config_hash(ck.config()) != config::config_hash(invoked)) {
+    spdlog::warn("resuming with the configuration stored in {} (it differs from the command line's)", source);
+  }
+  config::TrainConfig c = ck.config();
+  // Run-length settings may change on resume; the method may not.
+  c.set_updates(invoked.updates());
+  c.set_checkpoint_every(invoked.checkpoint_every());
+  c.set_threads(invoked.threads());
+  return c;
 }
 
 void LearnerCore::restore(const config::Checkpoint& ck, const std::string& source) {

@@ -20,6 +20,11 @@ RolloutConfig rollout_config(const config::TrainConfig& c, std::int64_t update, 
 // FNV-1a 64 of the actor and critic sections: what a weights sample must match to be loadable.
 std::uint64_t net_hash(const config::TrainConfig& c);
 
+// The configuration a resumed run continues with: the checkpoint's method, this invocation's run length
+// (updates, checkpoint_every, threads). Warns when the two methods differ; `source` names the checkpoint.
+config::TrainConfig resume_config(const config::Checkpoint& ck, const config::TrainConfig& invoked,
+                                  const std::string& source);
+
 class LearnerCore {
  public:
   // Builds freshly initialised networks (stream (seed, init)) and the learner.
@@ -31,6 +36,8 @@ class LearnerCore {
 
   // Writes actor, critic, Adam and the learner stream into `ck` (the caller sets update, stats, config).
   void save(config::Checkpoint& ck) const;
+  // A whole checkpoint: schema, this core's config, `update`, save(), `stats` with `wall_time_s`, creation time.
+  config::Checkpoint checkpoint(std::int64_t update, const config::RunningStats& stats, double wall_time_s) const;
   // Restores what save() wrote; `source` names the file in errors.
   void restore(const config::Checkpoint& ck, const std::string& source);
 

@@ -91,31 +91,14 @@ struct Trainer::Impl {
   double wall_before_s = 0;  // wall time of earlier sessions of this run
 
   void save_checkpoint(const fs::path& path, double wall_s) {
-    config::Checkpoint ck;
-    ck.set_schema_version(config::kCheckpointSchemaVersion);
-    *ck.mutable_config() = cfg;
-    ck.set_update(update);
-    core->save(ck);
-    *ck.mutable_stats() = stats;
-    ck.mutable_stats()->set_wall_time_s(wall_before_s + wall_s);
+    config::Checkpoint ck = core->checkpoint(update, stats, wall_before_s + wall_s);
     ck.set_rollout_state(rollout->save_state());
-    ck.set_created_unix_s(static_cast<std::int64_t>(std::time(nullptr)));
     config::write_checkpoint(path, ck);
   }
 
   void load_checkpoint(const fs::path& path) {
     const config::Checkpoint ck = config::read_checkpoint(path);
-    if (config::config_hash(ck.config()) != config::config_hash(cfg)) {
-      spdlog::warn("resuming with the configuration stored in {} (it differs from the command line's)", path.string());
-    }
-    const auto updates = cfg.updates();
-    const auto every = cfg.checkpoint_every();
-    const auto threads = cfg.threads();
-    cfg = ck.config();
-    // Run-length settings may change on resume; the method may not.
-    cfg.set_updates(updates);
-    cfg.set_checkpoint_every(every);
-    cfg.set_threads(threads);
+    cfg = resume_config(ck, cfg, path.string());
     build();
     core->restore(ck, path.string());
     update = ck.update();

@@ -141,7 +141,11 @@ TEST_CASE("a restarted worker acts only with the newest weights before it publis
   INFO("first batch of the new session acted with versions >= " << first_min_version[new_session]);
   REQUIRE(first_min_version[new_session] >= floor_version);
   REQUIRE(session_worker[new_session] == 2);
-  REQUIRE(f.log("worker-2").find("weights v") < f.log("worker-2").find("acting"));
+  // The restarted worker said it had weights before it started acting.
+  const std::string wlog = f.log("worker-2");
+  REQUIRE(wlog.find("waiting for weights") != std::string::npos);
+  REQUIRE(wlog.find("received; acting") != std::string::npos);
+  REQUIRE(wlog.find("waiting for weights") < wlog.find("received; acting"));
 }
 
 TEST_CASE("a SIGKILLed learner restarts from its checkpoint and the workers continue with its weights", "[fleet]") {
