@@ -27,9 +27,8 @@ find_package(fastcdr REQUIRED)
 find_package(foonathan_memory REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)
 find_program(FASTDDSGEN fastddsgen REQUIRED)
-# cpp-httplib (Debian: libcpp-httplib-dev, a compiled library) for `casrl monitor --prometheus`.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# prometheus-cpp 1.0 (Debian: prometheus-cpp-dev): registry, histograms and the /metrics endpoint (common/metrics).
+find_package(prometheus-cpp CONFIG REQUIRED)
 
 enable_testing()
 include(CTest)

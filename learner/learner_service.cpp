@@ -26,6 +26,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/progress.h"
+#include "metrics/histograms.h"
 #include "metrics/metrics_server.h"
 #include "rl/checkpoint_catalogue.h"
 #include "rl/learner_core.h"
@@ -36,6 +37,7 @@
 #include "transport/checkpoint_service.h"
 #include "transport/codec.h"
 #include "transport/dds.h"
+#include "transport/fleet_metrics.h"
 #include "transport/monitor.h"
 
 namespace casrl::learner {
@@ -45,7 +47,6 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr std::size_t kLagBins = 8;
 constexpr std::int64_t kOpenEnded = std::numeric_limits<std::int64_t>::max();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
@@ -130,7 +131,7 @@ class Intake {
           ++drops_.stale;
           continue;
         }
-        ++lag_hist_[std::min<std::size_t>(static_cast<std::size_t>(lag), kLagBins - 1)];
+        lag_hist_.observe(static_cast<double>(lag));
         if (queue_.size() >= queue_cap_) {
           queue_.pop_front();
           ++drops_.overflow;
@@ -224,7 +225,7 @@ class Intake {
     }
     prev_fill_s_ = now_s;
     prev_transitions_ = transitions_;
-    st.lag_hist().assign(lag_hist_.begin(), lag_hist_.end());
+    st.policy_lag(lag_hist_.to_wire());
     st.dropped_malformed(drops_.malformed);
     st.dropped_nonfinite(drops_.nonfinite);
     st.dropped_wrong_net(drops_.wrong_net);
@@ -271,7 +272,7 @@ class Intake {
   std::map<std::uint64_t, std::uint64_t> next_seq_;  // worker session -> next expected batch seq
   Drops drops_;
   rl::EpisodeStats outcomes_;
-  std::array<std::uint64_t, kLagBins> lag_hist_{};
+  metrics::Histogram lag_hist_{metrics::kLearnerPolicyLag};  // accepted transitions
   std::map<std::uint32_t, Seen> workers_;
   std::set<std::uint64_t> lost_sessions_;  // every worker session declared lost (never reopened)
   std::deque<std::uint64_t> lost_order_;   // the newest of them, published in the stats
@@ -342,6 +343,7 @@ class StatsBoard {
     std::lock_guard<std::mutex> lock(mu_);
     update_ = update;
     last_update_s_ = update_s;
+    update_hist_.observe(update_s);
     lag_mean_ = lag_mean;
     lag_max_ = lag_max;
     session_samples_ += consumed;
@@ -362,6 +364,7 @@ class StatsBoard {
     st.update(update_);
     st.policy_version(update_);
     st.update_s(last_update_s_);
+    st.update_duration_s(update_hist_.to_wire());
     st.lag_mean(lag_mean_);
     st.lag_max(static_cast<std::int32_t>(lag_max_));
     st.samples_total(static_cast<std::uint64_t>(session_samples_));
@@ -388,6 +391,7 @@ class StatsBoard {
   std::string state_ = "waiting for data";
   std::int64_t update_ = 0;
   double last_update_s_ = 0, lag_mean_ = 0;
+  metrics::Histogram update_hist_{metrics::kLearnerUpdateDuration};  // every update of this session
   std::int64_t lag_max_ = 0;
   std::int64_t session_samples_ = 0;
   std::int64_t episodes_total_ = 0;
@@ -512,11 +516,13 @@ LearnerService::LearnerService(const config::TrainConfig& cfg, const LearnerOpti
                    [this](wire::LearnerStats& st) { watch_for_other_learners(st); }),
       log_(opt.run_dir / "learner_log.csv", config::learner_log_columns(), /*append=*/true) {
   // The metrics port first: a port in use stops the start before this learner publishes anything.
-  metrics_ = metrics::serve_metrics(opt.metrics, [this] {
+  metrics_ = metrics::serve_metrics(opt.metrics, [this](metrics::Exposition& e) {
     transport::FleetSnapshot snap;
-    std::lock_guard<std::mutex> lock(last_stats_mu_);
-    if (last_stats_.learner_session() != 0) snap.learner = last_stats_;
-    return transport::render_prometheus(snap);
+    {
+      std::lock_guard<std::mutex> lock(last_stats_mu_);
+      if (last_stats_.learner_session() != 0) snap.learner = last_stats_;
+    }
+    transport::describe_fleet(snap, e);
   });
   rl::prepare_run_folder(opt.run_dir, s_.cfg);
   checkpointer_.remove_partial_writes();

@@ -22,12 +22,14 @@
 #include "config/config.h"
 #include "core/error.h"
 #include "core/fs.h"
+#include "metrics/histograms.h"
 #include "metrics/metrics_server.h"
 #include "policy/policy_internal.h"
 #include "rl/checkpoint_catalogue.h"
 #include "rl/learner_core.h"
 #include "snn/net.h"
 #include "transport/channels.h"
+#include "transport/fleet_metrics.h"
 #include "transport/monitor.h"
 #include "transport/codec.h"
 #include "transport/dds.h"
@@ -101,6 +103,8 @@ struct PolicyServer::Impl {
   mutable std::mutex st_mu;
   ServerCounters counters;
   std::vector<double> window_latency_s;  // since the last stats sample
+  metrics::Histogram latency_hist{metrics::kServerRequestDuration};  // every request answered
+  metrics::Histogram batch_hist{metrics::kServerBatchRequests};      // every forward pass
   wire::PolicyServerStats last_stats;    // the newest sample published (for --metrics)
   std::uint64_t window_requests = 0, window_batches = 0, window_batched = 0;
   Clock::time_point window_start = Clock::now();
@@ -259,7 +263,9 @@ struct PolicyServer::Impl {
     if (batch_size > 0) {
       ++window_batches;
       window_batched += batch_size;
+      batch_hist.observe(batch_size);
     }
+    for (double l : lat) latency_hist.observe(l);
     if (window_latency_s.size() < 200000) window_latency_s.insert(window_latency_s.end(), lat.begin(), lat.end());
   }
 
@@ -316,6 +322,8 @@ struct PolicyServer::Impl {
                                             : 0.0);
       st.latency_p50_s(percentile(window_latency_s, 0.50));
       st.latency_p99_s(percentile(window_latency_s, 0.99));
+      st.request_duration_s(latency_hist.to_wire());
+      st.batch_requests(batch_hist.to_wire());
       st.requests_total(counters.requests);
       st.replies_total(counters.replies);
       for (int k = 0; k < policy::kNumStatus; ++k) {
@@ -449,11 +457,11 @@ wire::PolicyServerStats PolicyServer::last_stats() const {
 
 int run_policy_server(const ServerOptions& opt) {
   PolicyServer server(opt);
-  const auto metrics = metrics::serve_metrics(opt.metrics, [&server] {
+  const auto metrics = metrics::serve_metrics(opt.metrics, [&server](metrics::Exposition& e) {
     transport::FleetSnapshot snap;
     const wire::PolicyServerStats st = server.last_stats();
     if (st.server_session() != 0) snap.servers[st.server_session()] = {st, 0.0, false};
-    return transport::render_prometheus(snap);
+    transport::describe_fleet(snap, e);
   });
   while (opt.stop == nullptr || !opt.stop->load()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   spdlog::info("policy server stopping");

@@ -23,6 +23,7 @@
 #include "transport/channels.h"
 #include "transport/codec.h"
 #include "transport/dds.h"
+#include "transport/fleet_metrics.h"
 #include "transport/monitor.h"
 
 namespace casrl::worker {
@@ -248,11 +249,13 @@ WorkerService::WorkerService(const config::TrainConfig& cfg, const WorkerOptions
       credit_(weights_),
       seed_(cfg.seed()),
       scenario_id_(describe(effective_scenario(cfg, 1, ScenarioOverride{}), cfg.seed())) {
-  metrics_ = metrics::serve_metrics(opt.metrics, [this] {
+  metrics_ = metrics::serve_metrics(opt.metrics, [this](metrics::Exposition& e) {
     transport::FleetSnapshot snap;
-    std::lock_guard<std::mutex> lock(last_status_mu_);
-    if (last_status_.worker_session() != 0) snap.workers[last_status_.worker_id()] = {last_status_, 0.0, false};
-    return transport::render_prometheus(snap);
+    {
+      std::lock_guard<std::mutex> lock(last_status_mu_);
+      if (last_status_.worker_session() != 0) snap.workers[last_status_.worker_id()] = {last_status_, 0.0, false};
+    }
+    transport::describe_fleet(snap, e);
   });
 }
 

@@ -1,6 +1,7 @@
-# metrics: a process's own Prometheus endpoint (`--metrics [ADDR:]PORT` of learner, worker, policy server and
-# `casrl monitor --prometheus`), served with cpp-httplib (docs/dependencies.md says why not prometheus-cpp).
+# metrics: Prometheus for every process (`--metrics [ADDR:]PORT` of learner, worker, policy server and
+# `casrl monitor --prometheus`): the histogram definitions, an exposition built with prometheus-cpp's registry and
+# text serializer, and the endpoint served by its pull Exposer (docs/dependencies.md).
 casrl_library(metrics
-  SOURCES metrics_server.cpp
-  DEPS casrl::core
-  PRIVATE_DEPS PkgConfig::HTTPLIB spdlog::spdlog fmt::fmt)
+  SOURCES histograms.cpp exposition.cpp metrics_server.cpp
+  DEPS casrl::idl casrl::core
+  PRIVATE_DEPS prometheus-cpp::pull prometheus-cpp::core spdlog::spdlog fmt::fmt)

@@ -58,7 +58,7 @@ class FleetObserver {
 
 // Multi-line terminal view (no escape codes).
 std::string render_text(const FleetSnapshot& s);
-// Prometheus text exposition format (version 0.0.4).
+// Prometheus text exposition format (version 0.0.4) of describe_fleet (transport/fleet_metrics.h).
 std::string render_prometheus(const FleetSnapshot& s);
 
 }  // namespace casrl::transport

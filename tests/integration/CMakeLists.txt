@@ -8,7 +8,7 @@ casrl_add_test(cli_train_test SOURCES cli_train_test.cpp LABELS integration)
 add_dependencies(cli_train_test casrl_cli)
 casrl_add_test(model_regression_test SOURCES model_regression_test.cpp LIBS casrl::rl casrl::eval LABELS integration)
 # Learner + worker processes over DDS on this machine (fault injection, restarts, scenario commands).
-casrl_add_test(fleet_test SOURCES fleet_test.cpp LIBS casrl::transport casrl::config casrl::core PkgConfig::HTTPLIB
+casrl_add_test(fleet_test SOURCES fleet_test.cpp LIBS casrl::transport casrl::config casrl::core
   LABELS integration
   LOCK casrl_fleet)
 add_dependencies(fleet_test casrl_cli casrl_learner casrl_worker)
@@ -88,10 +88,10 @@ add_test(NAME install_prefix COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_te
 set_tests_properties(install_prefix PROPERTIES LABELS integration TIMEOUT 120)
 # Learning progress from a fleet: outcomes and the fixed evaluation in learner_log.csv and the checkpoint,
 # `casrl plot` of a fleet run, and the processes' own --metrics endpoints scraped.
-casrl_add_test(fleet_progress_test SOURCES fleet_progress_test.cpp LIBS casrl::transport casrl::config casrl::core PkgConfig::HTTPLIB
+casrl_add_test(fleet_progress_test SOURCES fleet_progress_test.cpp LIBS casrl_policy_core casrl::transport casrl::config casrl::core
   LABELS integration
   LOCK casrl_fleet)
-add_dependencies(fleet_progress_test casrl_cli casrl_learner casrl_worker)
+add_dependencies(fleet_progress_test casrl_cli casrl_learner casrl_worker casrl_policy_server)
 # One shared option block: the --help of every process shows it the same way.
 casrl_add_test(process_options_test SOURCES process_options_test.cpp LABELS integration)
 add_dependencies(process_options_test casrl_cli casrl_learner casrl_worker casrl_policy_server)

@@ -4,7 +4,6 @@
 #include <casrl.h>
 #include <catch2/catch.hpp>
 #include <arpa/inet.h>
-#include <httplib.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -14,6 +13,8 @@
 #include <cstdlib>
 
 #include "../support/fleet.h"
+#include "../support/policy_server.h"
+#include "../support/prometheus_text.h"
 #include "config/checkpoint.h"
 #include "config/train_log.h"
 
@@ -26,13 +27,8 @@ namespace {
 const int kDomainBase = casrl::testing::domain_base();
 
 
-std::string scrape(int port) {
-  httplib::Client client("127.0.0.1", port);
-  client.set_connection_timeout(2, 0);
-  client.set_read_timeout(5, 0);
-  auto res = client.Get("/metrics");
-  return res && res->status == 200 ? res->body : std::string();
-}
+using casrl::testing::parse_prometheus;
+using casrl::testing::scrape;
 
 // The value of the first sample line starting with `series` ("name" or "name{labels}"), NaN when absent.
 double sample(const std::string& body, const std::string& series) {
@@ -157,6 +153,7 @@ TEST_CASE("the learner and a worker serve their own numbers with --metrics", "[f
         lbody = scrape(lport);
         wbody = scrape(wport);
         return sample(lbody, "casrl_learner_update") >= 4 && sample(lbody, "casrl_learner_episodes_total") > 0 &&
+               sample(lbody, "casrl_learner_update_duration_seconds_count") >= 4 &&
                sample(lbody, "casrl_learner_eval_goal_rate") >= 0 &&
                sample(wbody, "casrl_worker_episodes_total{worker=\"1\"}") > 0;
       },
@@ -169,6 +166,23 @@ TEST_CASE("the learner and a worker serve their own numbers with --metrics", "[f
   REQUIRE(sample(lbody, "casrl_learner_dropped_total{reason=\"malformed\"}") == 0);
   REQUIRE(lbody.find("casrl_learner_episode_outcome_rate{outcome=\"goal\"}") != std::string::npos);
   REQUIRE(lbody.find("casrl_worker_up{") == std::string::npos);
+  // Both parse as Prometheus text, and the learner's histograms hold this run's updates and transitions.
+  const auto lp = parse_prometheus(lbody);
+  const auto wp = parse_prometheus(wbody);
+  REQUIRE(lp.type.at("casrl_learner_update_duration_seconds") == "histogram");
+  const double updates = *lp.value("casrl_learner_update_duration_seconds_count");
+  REQUIRE(updates >= 4);
+  REQUIRE(updates <= *lp.value("casrl_learner_update"));
+  REQUIRE(*lp.value("casrl_learner_update_duration_seconds_sum") > 0);
+  REQUIRE(*lp.value("casrl_learner_update_duration_seconds_bucket", {{"le", "0.01"}}) <= updates);
+  REQUIRE(lp.value("casrl_learner_update_duration_seconds_bucket", {{"le", "+Inf"}}) == updates);
+  REQUIRE(lp.type.at("casrl_learner_policy_lag_versions") == "histogram");
+  const double accepted = *lp.value("casrl_learner_policy_lag_versions_count");
+  REQUIRE(accepted >= *lp.value("casrl_learner_samples_total"));  // every consumed transition was accepted first
+  REQUIRE(accepted > 0);
+  REQUIRE(lp.value("casrl_learner_policy_lag_versions_bucket", {{"le", "4"}}) == accepted);  // --max-policy-lag 4
+  REQUIRE(*lp.value("casrl_learner_policy_lag_versions_sum") >= 0);
+  REQUIRE(wp.value("casrl_worker_episodes_total", {{"worker", "1"}}) > 0.0);
   // The worker's endpoint: only itself.
   REQUIRE(sample(wbody, "casrl_worker_up{worker=\"1\"}") == 1);
   REQUIRE(sample(wbody, "casrl_worker_policy_version{worker=\"1\"}") >= 1);
@@ -182,13 +196,23 @@ TEST_CASE("the learner and a worker serve their own numbers with --metrics", "[f
   REQUIRE(st2.has_value());
   REQUIRE(WEXITSTATUS(*st2) == 2);
   REQUIRE(f.log("learner-b").find("cannot listen on 127.0.0.1:" + std::to_string(lport)) != std::string::npos);
-  // A malformed --metrics is a usage error naming the option.
-  auto& bad = f.start("worker-bad", {casrl::testing::kWorkerExe, "--id", "7", "--preset", "tiny", "--domain",
-                                     std::to_string(kDomainBase + 23), "--metrics", "localhost:http"});
-  const auto st3 = bad.wait(30);
-  REQUIRE(st3.has_value());
-  REQUIRE(WEXITSTATUS(*st3) == 2);
-  REQUIRE(f.log("worker-bad").find("--metrics localhost:http") != std::string::npos);
+  // A malformed --metrics is a usage error naming the option, the value and what is wrong with it.
+  const std::pair<std::string, std::string> bad_values[] = {
+      {"localhost:http", "--metrics localhost:http: port 'http' is not a number in [1, 65535]"},
+      {"70000", "--metrics 70000: port '70000' is not a number in [1, 65535]"},
+      {"300.1.2.3:9464", "--metrics 300.1.2.3:9464: address '300.1.2.3' is not an IPv4 address"},
+      {"192.0.2.1:9464", "--metrics 192.0.2.1:9464: cannot listen on 192.0.2.1:9464 (not an address of this host)"}};
+  int k = 0;
+  for (const auto& [value, message] : bad_values) {
+    const std::string name = "worker-bad-" + std::to_string(k++);
+    auto& bad = f.start(name, {casrl::testing::kWorkerExe, "--id", "7", "--preset", "tiny", "--domain",
+                               std::to_string(kDomainBase + 23), "--metrics", value});
+    const auto st3 = bad.wait(30);
+    INFO(f.log(name));
+    REQUIRE(st3.has_value());
+    REQUIRE(WEXITSTATUS(*st3) == 2);
+    REQUIRE(f.log(name).find(message) != std::string::npos);
+  }
 }
 
 TEST_CASE("the policy server serves its own numbers with --metrics", "[fleet]") {
@@ -212,15 +236,45 @@ TEST_CASE("the policy server serves its own numbers with --metrics", "[fleet]") 
         [&] { return f.log("server").find("Prometheus metrics on") != std::string::npos || !s.running(); }, 30));
     if (s.running()) break;
   }
+  // Robots ask: 40 rounds of the 4 circle agents' states, each answered.
+  casrl::testing::ActClient client(f.participant(), casrl::transport::Service::kAct);
+  REQUIRE(client.wait_for_server(30));
+  const auto states = casrl::testing::circle_states(2);
+  int answered = 0;
+  for (int round = 0; round < 40; ++round) {
+    for (std::size_t i = 0; i < states.size(); ++i) {
+      casrl::testing::ActRequest rq;
+      casrl::policy::to_wire(states[i], static_cast<std::uint32_t>(i), "", rq);
+      casrl::testing::ActReply rep;
+      if (client.call(rq, rep, 10.0) && rep.error_code() == 0) ++answered;
+    }
+  }
+  REQUIRE(answered == 160);
   std::string body;
   const bool served = casrl::transport::wait_until(
       [&] {
         body = scrape(port);
-        return body.find("casrl_policy_server_policy_version{server=\"") != std::string::npos;
+        return body.find("casrl_policy_server_policy_version{server=\"") != std::string::npos &&
+               body.find("casrl_policy_server_requests_total{server=\"") != std::string::npos &&
+               std::strtod(body.c_str() + body.find("} ", body.find("casrl_policy_server_requests_total{")) + 2,
+                           nullptr) >= 160;
       },
       30);
   INFO(f.all_logs() << "\n----- metrics\n" << body);
   REQUIRE(served);
+  // Its request latency and batch sizes as histograms over every request answered.
+  const auto p = parse_prometheus(body);
+  REQUIRE(p.type.at("casrl_policy_server_request_duration_seconds") == "histogram");
+  REQUIRE(p.type.at("casrl_policy_server_batch_requests") == "histogram");
+  const double requests = *p.value("casrl_policy_server_request_duration_seconds_count");
+  REQUIRE(requests >= 160);
+  REQUIRE(*p.value("casrl_policy_server_request_duration_seconds_sum") > 0);
+  REQUIRE(*p.value("casrl_policy_server_request_duration_seconds_bucket", {{"le", "1"}}) >= 160);  // under 1 s
+  REQUIRE(*p.value("casrl_policy_server_request_duration_seconds_bucket", {{"le", "2.5e-05"}}) < requests);
+  const double forwards = *p.value("casrl_policy_server_batch_requests_count");
+  REQUIRE(forwards >= 1);
+  REQUIRE(forwards <= requests);
+  REQUIRE(p.value("casrl_policy_server_batch_requests_sum") == requests);  // every valid request in one forward
   REQUIRE(body.find("# TYPE casrl_policy_server_requests_per_second gauge") != std::string::npos);
   const auto at = body.find("casrl_policy_server_policy_version{server=\"");
   REQUIRE(std::strtod(body.c_str() + body.find("} ", at) + 2, nullptr) == 1);  // the checkpoint's update

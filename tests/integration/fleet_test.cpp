@@ -7,7 +7,6 @@
 #include <catch2/catch.hpp>
 #include <arpa/inet.h>
 #include <fcntl.h>
-#include <httplib.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -24,6 +23,7 @@
 #include <thread>
 
 #include "../support/fleet.h"
+#include "../support/prometheus_text.h"
 #include "config/checkpoint.h"
 #include "config/config.h"
 #include "rl/learner_core.h"
@@ -66,7 +66,7 @@ TEST_CASE("a learner and two workers over DDS train and the workers' policy vers
   REQUIRE(s.learner->batches_lost() == 0);  // flow control keeps the rate far below what DDS can carry
   REQUIRE(s.learner->dropped_overflow() == 0);  // ... and the workers deliver only what the memory needs
   std::uint64_t accepted = 0;
-  for (auto n : s.learner->lag_hist()) accepted += n;
+  for (auto n : s.learner->policy_lag().counts()) accepted += n;
   REQUIRE(accepted >= 5 * 256);  // five memories of the tiny preset
   REQUIRE(s.learner->samples_total() >= 5 * 256);
   REQUIRE(s.workers.at(1).status.state() != "waiting for weights");
@@ -512,10 +512,10 @@ TEST_CASE("casrl monitor --prometheus serves the fleet's numbers on localhost", 
   f.start_learner();
   f.start_worker(1);
   REQUIRE(f.wait_for([](const auto& s) { return Fleet::update(s) >= 2 && Fleet::version(s, 1) >= 1; }, 60));
-  // A free port: bind 0, read it back, close it (a plain socket: an httplib::Server bound for the probe keeps
-  // listening after stop() and, with its SO_REUSEPORT, took part of the monitor's connections into a backlog nobody
-  // accepts; that was this test's flake). Another process may still take the port before the monitor binds it: the
-  // monitor then refuses it (exit 2) and the test picks another.
+  // A free port: bind 0, read it back, close it (a plain socket: a probe server left listening with SO_REUSEPORT
+  // once took part of the monitor's connections into a backlog nobody accepts; that was this test's flake).
+  // Another process may still take the port before the monitor binds it: the monitor then refuses it (exit 2) and
+  // the test picks another.
   int port = -1;
   casrl::Subprocess* monp = nullptr;
   for (int attempt = 0; attempt < 5; ++attempt) {
@@ -530,24 +530,35 @@ TEST_CASE("casrl monitor --prometheus serves the fleet's numbers on localhost", 
   }
   auto& mon = *monp;
   REQUIRE(mon.running());
-  httplib::Client client("127.0.0.1", port);
-  client.set_connection_timeout(2, 0);
-  client.set_read_timeout(5, 0);
+  // Until the monitor has seen two updates' histograms (the learner's stats come once a second).
   std::string body;
   const bool served = f.wait_for(
       [&](const auto&) {
-        auto res = client.Get("/metrics");
-        if (!res || res->status != 200) return false;
-        body = res->body;
-        return body.find("casrl_worker_policy_version{worker=\"1\"}") != std::string::npos &&
-               body.find("casrl_learner_update ") != std::string::npos;
+        body = casrl::testing::scrape(port);
+        const std::string count = "\ncasrl_learner_update_duration_seconds_count ";
+        const auto at = body.find(count);
+        return body.find("casrl_worker_policy_version{worker=\"1\"}") != std::string::npos && at != std::string::npos &&
+               std::strtod(body.c_str() + at + count.size(), nullptr) >= 2;
       },
       30);
   INFO(f.all_logs() << body);
   REQUIRE(served);
-  REQUIRE(body.find("# TYPE casrl_learner_samples_per_second gauge") != std::string::npos);
-  REQUIRE(body.find("casrl_worker_up{worker=\"1\"} 1") != std::string::npos);
-  REQUIRE(body.find("casrl_learner_dropped_total{reason=\"malformed\"} 0") != std::string::npos);
+  const auto prom = casrl::testing::parse_prometheus(body);  // throws, naming the line, on a malformed exposition
+  REQUIRE(prom.type.at("casrl_learner_samples_per_second") == "gauge");
+  REQUIRE(prom.value("casrl_worker_up", {{"worker", "1"}}) == 1.0);
+  REQUIRE(prom.value("casrl_learner_dropped_total", {{"reason", "malformed"}}) == 0.0);
+  // Real histograms from the running fleet: the learner's update durations and its transitions' policy lags.
+  REQUIRE(prom.type.at("casrl_learner_update_duration_seconds") == "histogram");
+  const double updates = *prom.value("casrl_learner_update_duration_seconds_count");
+  REQUIRE(updates >= 2);
+  REQUIRE(updates <= *prom.value("casrl_learner_update"));
+  REQUIRE(*prom.value("casrl_learner_update_duration_seconds_sum") > 0);
+  REQUIRE(prom.value("casrl_learner_update_duration_seconds_bucket", {{"le", "+Inf"}}) == updates);
+  REQUIRE(prom.value("casrl_learner_update_duration_seconds_bucket", {{"le", "1000"}}) == updates);  // none > 1000 s
+  const double lagged = *prom.value("casrl_learner_policy_lag_versions_count");
+  REQUIRE(lagged >= 2 * 256);  // two memories of the tiny preset
+  REQUIRE(prom.value("casrl_learner_policy_lag_versions_bucket", {{"le", "4"}}) == lagged);  // --max-policy-lag 4
+  REQUIRE(*prom.value("casrl_learner_policy_lag_versions_bucket", {{"le", "0"}}) > 0);
   // A second monitor on the same port is refused with a message naming it (it must not share the port).
   auto& second = f.start("monitor-2", {casrl::testing::kCliExe, "monitor", "--domain", std::to_string(kDomainBase + 9),
                                        "--prometheus", std::to_string(port), "--duration", "60"});

@@ -30,3 +30,7 @@ casrl_add_test(policy_test SOURCES policy_test.cpp LIBS casrl_policy_core)
 casrl_add_test(security_pki_test SOURCES security_pki_test.cpp LIBS casrl::security casrl::transport)
 casrl_add_test(core_worker_pool_test SOURCES core_worker_pool_test.cpp LIBS casrl::core)
 casrl_add_test(rl_learner_test SOURCES rl_learner_test.cpp LIBS casrl::rl)
+# Prometheus: histogram buckets, the prometheus-cpp exposition, the /metrics server.
+casrl_add_test(metrics_histogram_test SOURCES metrics_histogram_test.cpp LIBS casrl::metrics)
+casrl_add_test(metrics_exposition_test SOURCES metrics_exposition_test.cpp LIBS casrl::metrics prometheus-cpp::core)
+casrl_add_test(metrics_server_test SOURCES metrics_server_test.cpp LIBS casrl::metrics)

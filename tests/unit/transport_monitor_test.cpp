@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "../support/prometheus_text.h"
+#include "metrics/histograms.h"
 #include "transport/monitor.h"
 
 namespace transport = casrl::transport;
@@ -22,7 +24,14 @@ transport::FleetSnapshot sample_snapshot() {
   l.update_s(0.51);
   l.queue_depth(12);
   l.memory_size(1024);
-  l.lag_hist({100, 20, 3, 0});
+  casrl::metrics::Histogram lag(casrl::metrics::kLearnerPolicyLag);
+  for (int i = 0; i < 100; ++i) lag.observe(0);
+  for (int i = 0; i < 20; ++i) lag.observe(1);
+  for (int i = 0; i < 3; ++i) lag.observe(2);
+  l.policy_lag(lag.to_wire());
+  casrl::metrics::Histogram upd(casrl::metrics::kLearnerUpdateDuration);
+  for (double d : {0.4, 0.51, 0.6}) upd.observe(d);
+  l.update_duration_s(upd.to_wire());
   l.dropped_stale(5);
   l.dropped_malformed(2);
   l.batches_received(40);
@@ -56,7 +65,7 @@ TEST_CASE("the text view shows learner throughput, drops and every worker with l
   REQUIRE(t.find("2100 samples/s in, 1834 consumed") != std::string::npos);  // {:.0f} of 1834.5 rounds to even
   REQUIRE(t.find("queue 12") != std::string::npos);
   REQUIRE(t.find("batches 40 (lost 1)") != std::string::npos);
-  REQUIRE(t.find("lag 0:100 1:20 2:3 3+:0") != std::string::npos);
+  REQUIRE(t.find("lag 0:100 1:20 2:3\n") != std::string::npos);  // up to the last non-empty bucket
   REQUIRE(t.find("dropped 7: malformed 2") != std::string::npos);
   REQUIRE(t.find("LOST") != std::string::npos);
   REQUIRE(t.find("family=mixed agents=2-4") != std::string::npos);
@@ -69,21 +78,21 @@ TEST_CASE("the Prometheus exposition has typed metrics, labels and escaped label
   REQUIRE(p.find("casrl_learner_update 17\n") != std::string::npos);
   REQUIRE(p.find("casrl_learner_batches_lost_total 1\n") != std::string::npos);
   REQUIRE(p.find("casrl_learner_dropped_total{reason=\"stale\"} 5\n") != std::string::npos);
-  REQUIRE(p.find("casrl_learner_policy_lag_transitions_total{lag=\"3+\"} 0\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_policy_lag_versions_bucket{le=\"2\"} 123\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_policy_lag_versions_sum 26\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_update_duration_seconds_bucket{le=\"0.5\"} 1\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_update_duration_seconds_bucket{le=\"1\"} 3\n") != std::string::npos);
+  REQUIRE(p.find("casrl_learner_update_duration_seconds_count 3\n") != std::string::npos);
   REQUIRE(p.find("casrl_worker_up{worker=\"1\"} 1\n") != std::string::npos);
   REQUIRE(p.find("casrl_worker_up{worker=\"2\"} 0\n") != std::string::npos);
   REQUIRE(p.find("casrl_worker_policy_version{worker=\"2\"} 12\n") != std::string::npos);
-  REQUIRE(p.find("scenario=\"family=_circle_\"") != std::string::npos);
-  // Every sample line belongs to a metric announced with # TYPE.
-  std::size_t pos = 0;
-  while (pos < p.size()) {
-    const std::size_t end = p.find('\n', pos);
-    const std::string line = p.substr(pos, end - pos);
-    pos = end + 1;
-    if (line.empty() || line[0] == '#') continue;
-    const std::string name = line.substr(0, line.find_first_of("{ "));
-    REQUIRE(p.find("# TYPE " + name + " ") != std::string::npos);
-  }
+  REQUIRE(p.find("scenario=\"family=\\\"circle\\\"\"") != std::string::npos);  // escaped by prometheus-cpp
+  // Every sample belongs to a family announced with # HELP and # TYPE, labels and values parse, and the
+  // histograms are cumulative with _sum and _count.
+  const auto e = casrl::testing::parse_prometheus(p);
+  REQUIRE(e.type.at("casrl_learner_policy_lag_versions") == "histogram");
+  REQUIRE(e.type.at("casrl_learner_update") == "counter");
+  REQUIRE(e.value("casrl_worker_info", {{"worker", "2"}, {"state", "lost"}, {"scenario", "family=\"circle\""}}) == 1.0);
 }
 
 TEST_CASE("restarts by the fleet's supervisor and lost sessions appear in the text view and Prometheus",
@@ -167,4 +176,19 @@ TEST_CASE("a policy server's stats appear in the text view and the Prometheus ou
   CHECK(prom.find("casrl_policy_server_replies_total{server=\"0000000000000abc\",status=\"bad_size\"} 7") !=
         std::string::npos);
   CHECK(prom.find("casrl_policy_server_latency_p99_seconds{server=\"0000000000000abc\"} 0.0009") != std::string::npos);
+  // No histogram counts in the sample (an older or a hostile sender): no histogram series, the rest stays.
+  CHECK(prom.find("casrl_policy_server_request_duration_seconds") == std::string::npos);
+  casrl::metrics::Histogram lat(casrl::metrics::kServerRequestDuration);
+  for (double x : {100e-6, 120e-6, 900e-6}) lat.observe(x);
+  casrl::metrics::Histogram batch(casrl::metrics::kServerBatchRequests);
+  for (int n : {3, 4}) batch.observe(n);
+  s.servers.at(0xabcULL).stats.request_duration_s(lat.to_wire());
+  s.servers.at(0xabcULL).stats.batch_requests(batch.to_wire());
+  const auto e = casrl::testing::parse_prometheus(transport::render_prometheus(s));
+  const std::map<std::string, std::string> srv{{"server", "0000000000000abc"}};
+  CHECK(e.value("casrl_policy_server_request_duration_seconds_count", srv) == 3.0);
+  CHECK(e.value("casrl_policy_server_request_duration_seconds_bucket", {{"server", "0000000000000abc"}, {"le", "0.0001"}}) == 1.0);
+  CHECK(e.value("casrl_policy_server_request_duration_seconds_bucket", {{"server", "0000000000000abc"}, {"le", "0.001"}}) == 3.0);
+  CHECK(e.value("casrl_policy_server_batch_requests_bucket", {{"server", "0000000000000abc"}, {"le", "4"}}) == 2.0);
+  CHECK(e.value("casrl_policy_server_batch_requests_sum", srv) == 7.0);
 }

@@ -3,7 +3,7 @@ add_executable(casrl_cli main.cpp cli_util.cpp cmd_eval.cpp cmd_bench.cpp cmd_tr
   cmd_testcases.cpp cmd_chaos.cpp cmd_serve.cpp cmd_robots.cpp cmd_bench_serve.cpp cmd_security.cpp cmd_fleet_submit.cpp cmd_health.cpp cmd_deploy_k8s.cpp)
 set_target_properties(casrl_cli PROPERTIES OUTPUT_NAME casrl)
 target_link_libraries(casrl_cli PRIVATE casrl::core casrl::snn casrl::sim casrl::eval casrl::rl casrl::config casrl::transport casrl::metrics casrl_policy_core casrl::security CLI11::CLI11 spdlog::spdlog
-  PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+  nlohmann_json::nlohmann_json)
 # The fleet launcher starts these; build them with the CLI.
 add_dependencies(casrl_cli casrl_learner casrl_worker casrl_policy_server)
 target_compile_definitions(casrl_cli PRIVATE CASRL_DEFAULT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"

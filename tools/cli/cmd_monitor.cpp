@@ -14,6 +14,7 @@
 #include "metrics/metrics_server.h"
 #include "transport/dds.h"
 #include "transport/codec.h"
+#include "transport/fleet_metrics.h"
 #include "transport/monitor.h"
 #include "transport/process_options.h"
 
@@ -31,7 +32,9 @@ struct MonitorArgs {
 };
 
 void run_monitor(const MonitorArgs& a) {
-  if (a.prometheus_port < 0 || a.prometheus_port > 65535) throw UsageError("--prometheus PORT must be in [1, 65535]");
+  if (a.prometheus_port < 0 || a.prometheus_port > 65535) {
+    throw UsageError(fmt::format("--prometheus {}: PORT must be in [1, 65535]", a.prometheus_port));
+  }
   const int domain = a.common.resolved_domain();
   a.common.secure.apply("monitor");
   std::atomic<bool>& stop = install_stop_handlers();
@@ -41,7 +44,9 @@ void run_monitor(const MonitorArgs& a) {
   std::unique_ptr<metrics::MetricsServer> server;  // stopped and joined when this function ends
   if (a.prometheus_port > 0) {
     server = std::make_unique<metrics::MetricsServer>(metrics::Endpoint{"127.0.0.1", a.prometheus_port},
-                                                      [&observer] { return transport::render_prometheus(observer.snapshot()); },
+                                                      [&observer](metrics::Exposition& e) {
+                                                        transport::describe_fleet(observer.snapshot(), e);
+                                                      },
                                                       "--prometheus");
   }
   const auto t0 = std::chrono::steady_clock::now();
