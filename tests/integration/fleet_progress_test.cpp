@@ -241,14 +241,21 @@ TEST_CASE("the policy server serves its own numbers with --metrics", "[fleet]") 
   REQUIRE(client.wait_for_server(30));
   const auto states = casrl::testing::circle_states(2);
   int answered = 0;
+  std::string refusal;
   for (int round = 0; round < 40; ++round) {
     for (std::size_t i = 0; i < states.size(); ++i) {
       casrl::testing::ActRequest rq;
       casrl::policy::to_wire(states[i], static_cast<std::uint32_t>(i), "", rq);
       casrl::testing::ActReply rep;
-      if (client.call(rq, rep, 10.0) && rep.error_code() == 0) ++answered;
+      if (!client.call(rq, rep, 10.0)) continue;
+      if (casrl::policy::refused(static_cast<casrl::policy::Status>(rep.error_code()))) {
+        refusal = rep.error_message();
+      } else {
+        ++answered;
+      }
     }
   }
+  INFO("refusal: " << refusal);
   REQUIRE(answered == 160);
   std::string body;
   const bool served = casrl::transport::wait_until(

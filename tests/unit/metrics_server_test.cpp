@@ -56,7 +56,7 @@ std::unique_ptr<metrics::MetricsServer> serve_somewhere(metrics::Fill fill, int&
 
 }  // namespace
 
-TEST_CASE("--metrics values parse to an address and port or name what is wrong", "[metrics]") {
+TEST_CASE("a --metrics value parses to an address and port or names what is wrong", "[metrics]") {
   const auto e = metrics::parse_endpoint("9464", "--metrics");
   CHECK(e.addr == "0.0.0.0");
   CHECK(e.port == 9464);
