@@ -213,6 +213,17 @@ TEST_CASE("the learner and a worker serve their own numbers with --metrics", "[f
     REQUIRE(WEXITSTATUS(*st3) == 2);
     REQUIRE(f.log(name).find(message) != std::string::npos);
   }
+  // SIGTERM still ends both cleanly with their endpoints' threads running (the learner checkpoints first), and
+  // the ports are closed afterwards.
+  for (const char* name : {"worker-1", "learner"}) {
+    f.proc(name).signal(SIGTERM);
+    const auto st = f.proc(name).wait(60);
+    INFO(name);
+    REQUIRE(st.has_value());
+    REQUIRE(casrl::exited_ok(*st));
+  }
+  REQUIRE(casrl::testing::http_get(lport, "/metrics", 1.0).status == 0);
+  REQUIRE(casrl::testing::http_get(wport, "/metrics", 1.0).status == 0);
 }
 
 TEST_CASE("the policy server serves its own numbers with --metrics", "[fleet]") {

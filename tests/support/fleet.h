@@ -38,7 +38,7 @@ inline int domain_base() {
   return e != nullptr ? std::atoi(e) : 40;
 }
 
-// A TCP port free right now on 127.0.0.1: a plain socket (no SO_REUSEPORT, unlike httplib's), bound to port 0 and
+// A TCP port free right now on 127.0.0.1: a plain socket (no SO_REUSEPORT, unlike the cpp-httplib server casrl once used), bound to port 0 and
 // closed again before returning, so the test never keeps it listening (the monitor test's flake). Another process
 // may still take it before the caller binds it; -1 when none could be had.
 inline int free_loopback_port() {
