@@ -39,32 +39,14 @@ struct Policy::Impl {
 
 namespace {
 
-// FastActor's automatic mode takes its dense (batched GEMM) path from 32 valid positions on, and the two paths
-// differ in summation order. Forwards are therefore cut into chunks of fewer positions (a row with more is a chunk
-// of its own), so every decision is bit-identical to a single call on the same state, whatever else was batched
-// with it: the embedded library and the server answer exactly alike.
-constexpr int kMaxSparsePositions = 31;
-
+// One batched forward over every row. FastActor's result for a row does not depend on what else is in the batch
+// (its kernels sum in a fixed order, snn/spike_product.h), so every decision is bit-identical to a single call on
+// the same state: the embedded library and the server answer exactly alike.
 void forward(Policy::Impl& m) {
-  const int k = m.actor->n_actions();
-  m.all_logits.resize(m.inputs.size() * static_cast<std::size_t>(k));
-  std::size_t begin = 0;
-  while (begin < m.inputs.size()) {
-    std::size_t end = begin;
-    int positions = 0;
-    m.builder.clear();
-    while (end < m.inputs.size()) {
-      const int n = std::max(1, m.inputs[end].n);
-      if (end > begin && positions + n > kMaxSparsePositions) break;
-      positions += n;
-      m.builder.add(m.inputs[end]);
-      ++end;
-    }
-    m.builder.build(m.batch);
-    m.actor->act_logits(m.batch, m.logits);
-    std::copy(m.logits.begin(), m.logits.end(), m.all_logits.begin() + static_cast<std::ptrdiff_t>(begin * static_cast<std::size_t>(k)));
-    begin = end;
-  }
+  m.builder.clear();
+  for (const auto& in : m.inputs) m.builder.add(in);
+  m.builder.build(m.batch);
+  m.actor->act_logits(m.batch, m.all_logits);
 }
 
 }  // namespace

@@ -1,10 +1,13 @@
 #pragma once
 // Inference fast path of the spiking actor for acting (float, no gradients, no caches).
 // Uses two exact properties of the forward pass: the attention map equals the causal mask (spec §6.3), so Q, K and
-// the attention-map neurons are skipped and u[i] is the running mean of the V spikes; and layer inputs are binary
-// spikes (or small integer counts), so W x is a sum of the selected rows of W^T. Only the summation order differs
-// from Actor<float>::forward (probabilities agree to ~1e-7).
+// the attention-map neurons are skipped and proj(u_i) is the running mean of proj(V_j); and layer inputs are binary
+// spikes (or small integer counts), so W x is a sum of the selected rows of W^T. Every layer runs layer-major: all
+// positions of all agents and all T steps in one product (snn/spike_product.h), then the neuron recurrence
+// elementwise; gates whose z never fires in a row skip r and h (o = x exactly). Only the summation order differs
+// from Actor<float>::forward (probabilities agree to ~1e-7); a row's result never depends on the rest of the batch.
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "snn/batch.h"
@@ -15,10 +18,9 @@ namespace casrl::snn {
 
 class FastActor {
  public:
-  // kSparse: row sums per position (best for one decision and for wide layers). kDense: the training forward's
-  // batched GEMMs (bitwise equal to Actor<float>::forward; best for many positions at narrow widths).
-  // kAuto picks dense when there are >= 32 valid positions and emb <= 128 (measured: cpu preset, 90 positions,
-  // dense 0.73 ms vs sparse 0.89 ms; paper preset sparse wins at every batch size tried).
+  // Which product kernel runs: kAuto chooses per layer by the measured density of its input (dense 0/1 GEMM at or
+  // above kDenseDensity, rows of the active inputs below); kSparse / kDense force one. All three give the same
+  // bits (snn/spike_product.h), so the choice is about speed only.
   enum class Mode { kAuto, kSparse, kDense };
 
   explicit FastActor(const ActorConfig& cfg, Mode mode = Mode::kAuto);
@@ -35,6 +37,8 @@ class FastActor {
   void probs(const Batch<float>& batch, std::vector<float>& out);
 
   const ActorConfig& config() const { return cfg_; }
+  // How many products ran on the dense and on the sparse kernel so far (tests, profiling).
+  std::pair<long long, long long> kernel_calls() const;
 
   struct Impl;
 

@@ -141,7 +141,7 @@ TEST_CASE("a missing or corrupt checkpoint is an error naming the file", "[polic
   CHECK_THROWS_WITH(policy::Policy::from_checkpoint_bytes("CASRLCKPgarbage", "bytes.ckpt"), Catch::Contains("bytes.ckpt"));
 }
 
-TEST_CASE("a large batch decides exactly like single calls (forwards stay on one FastActor path)", "[policy]") {
+TEST_CASE("a large batch decides exactly like single calls in one batched forward", "[policy]") {
   policy::Policy p = policy::Policy::from_checkpoint(kModel.string());
   for (int steps : {0, 6}) {
     const casrl::sim::World w = circle_world(12, steps);
@@ -152,7 +152,7 @@ TEST_CASE("a large batch decides exactly like single calls (forwards stay on one
       states.back().seed = static_cast<std::uint64_t>(7 * i + steps);
     }
     std::vector<policy::Decision> batch(states.size());
-    p.act(states, batch);  // 12 x 9 observed neighbours: far past FastActor's dense threshold if not chunked
+    p.act(states, batch);  // 12 x 9 observed neighbours in one forward: both product kernels run
     for (std::size_t i = 0; i < states.size(); ++i) {
       const policy::Decision one = p.act(states[i]);
       CAPTURE(steps, i);

@@ -215,7 +215,6 @@ TEST_CASE("snn: fast path gives the training forward's probabilities", "[snn][ac
             CHECK(casrl::snn::argmax(x, cfg.n_actions) == casrl::snn::argmax(y, cfg.n_actions));
             for (int k = 0; k < cfg.n_actions; ++k) REQUIRE(std::abs(x[k] - y[k]) <= 1e-6F);
           }
-          if (mode == Mode::kDense) CHECK(pf == pt);  // the same computation: bit for bit
         }
       }
     }

@@ -1,0 +1,55 @@
+#pragma once
+// Y = X·W for layer inputs X that are binary spikes (or small counts) — the kernel behind FastActor's batched
+// decisions: all positions of all agents and all time steps of a layer in one pass over the weights.
+//
+// Two kernels, one result. Both add the terms of every output in ascending input order, one rounding each
+// (fma(x, w, acc) with x = 1 is acc + w, with x = 0 it is acc), so the dense kernel (every input, FMA with the
+// 0/1 value) and the sparse one (the weight rows of the active inputs only) give the same bits, and a row's
+// result never depends on what else is in the batch. Which one runs is chosen per product by measured density.
+#include <Eigen/Core>
+#include <vector>
+
+namespace casrl::snn {
+
+// W^T of a Linear layer in panels of kPanel output columns: panel p holds, for every input k, the weights of
+// outputs p*kPanel .. p*kPanel+kPanel-1 contiguously (zero-padded), so a product streams one cache-resident panel
+// for all rows.
+class SpikeWeights {
+ public:
+  static constexpr int kPanel = 64;
+
+  // w: [out_total][in] row-major (a Linear weight); takes outputs row0 .. row0+out-1; bias: [out_total] or null.
+  void assign(const float* w, int in, int row0, int out, const float* bias);
+  int in() const { return in_; }
+  int out() const { return out_; }
+  int panels() const { return panels_; }
+  const float* panel(int p) const { return w_.data() + static_cast<std::size_t>(p) * static_cast<std::size_t>(in_) * kPanel; }
+  const float* bias() const { return b_.data(); }  // [panels * kPanel], zero-padded (zeros when there is no bias)
+
+ private:
+  int in_ = 0, out_ = 0, panels_ = 0;
+  std::vector<float, Eigen::aligned_allocator<float>> w_;
+  std::vector<float, Eigen::aligned_allocator<float>> b_;
+};
+
+enum class ProductKernel { kAuto, kSparse, kDense };
+enum class ProductInit { kZero, kBias, kAccumulate };  // start each output at 0, at the bias, or at Y's value
+
+// Inputs at or above this fraction of nonzeros take the dense kernel under kAuto (measured on this machine,
+// see docs/benchmarks.md: the two meet near 0.3-0.4 of the inputs active at the paper widths).
+inline constexpr double kDenseDensity = 0.35;
+
+struct SpikeProductScratch {
+  std::vector<int> start, idx;
+  std::vector<float> val;
+  std::vector<float, Eigen::aligned_allocator<float>> acc;
+  std::vector<int> all_rows;
+  long long dense_calls = 0, sparse_calls = 0;  // how often each kernel ran (for tests and profiling)
+};
+
+// For every listed row r (rows == nullptr: r = 0 .. R-1): Y[r][o] = init + sum_k X[r][k] W[k][o], k ascending.
+// X: row r at X + r*ldx, width w.in(); Y: row r at Y + r*ldy, width w.out(). binary: X holds only 0 and 1.
+void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* rows, int n_rows, ProductInit init,
+                   float* Y, int ldy, ProductKernel kernel, bool binary, SpikeProductScratch& s);
+
+}  // namespace casrl::snn
