@@ -35,8 +35,8 @@ struct Gate {
 
 // Reset neurons of one layer over T steps, layer-major: cur holds the input current of row t*P+p (t-major) and is
 // overwritten with the membrane; s gets the spikes. v <- lam * v * (1 - s) + c (v = c at the first step).
-template <bool kRect>
-void lif(float lam, int T, int P, int n, float* cur, float* s) {
+template <bool kRect, bool kUnitLam>
+void lif_impl(float lam, int T, int P, int n, float* cur, float* s) {
   for (int t = 0; t < T; ++t) {
     for (int p = 0; p < P; ++p) {
       float* c = cur + sz(t * P + p) * sz(n);
@@ -48,11 +48,20 @@ void lif(float lam, int T, int P, int n, float* cur, float* s) {
       const float* v = cur + sz((t - 1) * P + p) * sz(n);
       const float* sp = s + sz((t - 1) * P + p) * sz(n);
       for (int k = 0; k < n; ++k) {
-        const float vv = (lam == 1.0F ? v[k] * (1.0F - sp[k]) : lam * v[k] * (1.0F - sp[k])) + c[k];
+        const float vv = (kUnitLam ? v[k] * (1.0F - sp[k]) : lam * v[k] * (1.0F - sp[k])) + c[k];
         c[k] = vv;
         so[k] = kRect ? (vv > 0.5F ? 1.0F : 0.0F) : (vv >= 0.0F ? 1.0F : 0.0F);
       }
     }
+  }
+}
+
+template <bool kRect>
+void lif(float lam, int T, int P, int n, float* cur, float* s) {
+  if (lam == 1.0F) {
+    lif_impl<kRect, true>(lam, T, P, n, cur, s);
+  } else {
+    lif_impl<kRect, false>(lam, T, P, n, cur, s);
   }
 }
 
@@ -69,7 +78,7 @@ struct FastActor::Impl {
   bool loaded = false;
   SpikeProductScratch sc;
   // Scratch, grown on demand (no allocation once warm). Position rows t*P+p, agent rows t*B+b.
-  std::vector<float> oth, e_c, e_s, v_c, v_s, z, a1_c, a1_s, o1, m1_c, m1_s, m2_c, m2_s, o2;
+  std::vector<float> oth, e_c, e_s, v_c, v_s, z, a1_c, a1_s, m1_c, m1_s, m2_c, m2_s;
   std::vector<float> g_z, g_r, g_rx, g_h;
   std::vector<float> sum_o2, atf_c, atf_s, h_c, h_s, fin, f_c, f_s, o_c, o_v, logits_buf;
   std::vector<int> off, z_rows;
@@ -79,13 +88,11 @@ struct FastActor::Impl {
     spike_product(w, x.data(), ldx, rows, n, init, y.data(), w.out(), k, binary, sc);
   }
 
-  // Spiking gate on R rows: x, y binary [R, E]; o = (1 - z) x + z h. Rows where no z gate fires are o = x exactly,
-  // so r and h are computed only for the rows where one does.
-  void gate(const Gate& g, int R, int E, const std::vector<float>& x, const std::vector<float>& y, std::vector<float>& o,
-            ProductKernel k) {
+  // Spiking gate on R rows: x, y binary [R, E]; x is replaced by o = (1 - z) x + z h. Rows where no z gate fires
+  // are o = x exactly, so r and h are computed only for the rows where one does.
+  void gate(const Gate& g, int R, int E, std::vector<float>& x, const std::vector<float>& y, ProductKernel k) {
     product(g.Wz, y, E, nullptr, R, ProductInit::kZero, g_z, k);
     product(g.Uz, x, E, nullptr, R, ProductInit::kAccumulate, g_z, k);
-    std::copy(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(sz(R) * sz(E)), o.begin());
     z_rows.clear();
     for (int r = 0; r < R; ++r) {
       float* zr = g_z.data() + sz(r) * sz(E);
@@ -111,7 +118,7 @@ struct FastActor::Impl {
       for (int c = 0; c < E; ++c) {
         const float zz = g_z[o0 + sz(c)] >= 0.0F ? 1.0F : 0.0F;
         const float h = g_h[o0 + sz(c)] >= 0.0F ? 1.0F : 0.0F;
-        o[o0 + sz(c)] = (1.0F - zz) * x[o0 + sz(c)] + zz * h;
+        x[o0 + sz(c)] = (1.0F - zz) * x[o0 + sz(c)] + zz * h;
       }
     }
   }
@@ -155,7 +162,7 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   const int T = cfg_.T, E = cfg_.emb, I = cfg_.inner(), M = cfg_.mlp_hidden;
   const int A = cfg_.atf, O = cfg_.host_hidden, F = cfg_.fc2, K = cfg_.n_actions;
   const int R = T * P, RB = T * B;
-  for (auto* v : {&m.e_c, &m.e_s, &m.z, &m.a1_c, &m.a1_s, &m.o1, &m.m2_c, &m.m2_s, &m.o2, &m.g_z, &m.g_r, &m.g_rx, &m.g_h})
+  for (auto* v : {&m.e_c, &m.e_s, &m.z, &m.a1_c, &m.a1_s, &m.m2_c, &m.m2_s, &m.g_z, &m.g_r, &m.g_rx, &m.g_h})
     v->resize(sz(R) * sz(E));
   for (auto* v : {&m.v_c, &m.v_s}) v->resize(sz(R) * sz(I));
   for (auto* v : {&m.m1_c, &m.m1_s}) v->resize(sz(R) * sz(M));
@@ -201,12 +208,13 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       }
     }
     lif<true>(1.0F, T, P, E, m.a1_c.data(), m.a1_s.data());
-    m.gate(m.g1, R, E, m.e_s, m.a1_s, m.o1, k);
-    m.product(m.mlp1, m.o1, E, nullptr, R, ProductInit::kBias, m.m1_c, k);
+    std::vector<float>& o1 = m.e_s;  // gate 1 output, in place of its x input
+    m.gate(m.g1, R, E, o1, m.a1_s, k);
+    m.product(m.mlp1, o1, E, nullptr, R, ProductInit::kBias, m.m1_c, k);
     lif<true>(1.0F, T, P, M, m.m1_c.data(), m.m1_s.data());
     m.product(m.mlp2, m.m1_s, M, nullptr, R, ProductInit::kBias, m.m2_c, k);
     lif<true>(1.0F, T, P, E, m.m2_c.data(), m.m2_s.data());
-    m.gate(m.g2, R, E, m.o1, m.m2_s, m.o2, k);
+    m.gate(m.g2, R, E, o1, m.m2_s, k);  // o2, in place of o1
   }
 
   // ATF: current = W sum_i o2_i + n b (the bias counted n times), per agent and step.
@@ -215,7 +223,7 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
     for (int b = 0; b < B; ++b) {
       float* s = m.sum_o2.data() + sz(t * B + b) * sz(E);
       for (int i = 0; i < batch.lengths[sz(b)]; ++i) {
-        const float* o = m.o2.data() + sz(t * P + m.off[sz(b)] + i) * sz(E);
+        const float* o = m.e_s.data() + sz(t * P + m.off[sz(b)] + i) * sz(E);
         for (int c = 0; c < E; ++c) s[c] += o[c];
       }
     }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <atomic>
 #include <cstring>
 
 #if defined(__AVX2__) && defined(__FMA__)
@@ -116,6 +117,80 @@ void dense_block(const float* panel, const float* const* x, int K, float* acc) {
 #endif
 }
 
+#if defined(CASRL_SPIKE_AVX2) && defined(__GNUC__)
+// The same sums with 512-bit registers, for CPUs that have them (chosen at run time; IEEE adds lane by lane, so
+// the bits equal the AVX2 kernels').
+#define CASRL_SPIKE_AVX512 1
+std::atomic<bool> g_avx512{__builtin_cpu_supports("avx512f") != 0};
+bool has_avx512() { return g_avx512.load(std::memory_order_relaxed); }
+
+template <bool kBinary>
+__attribute__((target("avx512f"))) void sparse_panel512(const float* panel, const int* idx, const float* val, int n,
+                                                         float* acc) {
+  __m512 a0 = _mm512_load_ps(acc), a1 = _mm512_load_ps(acc + 16), a2 = _mm512_load_ps(acc + 32),
+         a3 = _mm512_load_ps(acc + 48);
+  for (int e = 0; e < n; ++e) {
+    const float* r = panel + sz(idx[e]) * kP;
+    if constexpr (kBinary) {
+      a0 = _mm512_add_ps(a0, _mm512_load_ps(r));
+      a1 = _mm512_add_ps(a1, _mm512_load_ps(r + 16));
+      a2 = _mm512_add_ps(a2, _mm512_load_ps(r + 32));
+      a3 = _mm512_add_ps(a3, _mm512_load_ps(r + 48));
+    } else {
+      const __m512 v = _mm512_set1_ps(val[e]);
+      a0 = _mm512_fmadd_ps(v, _mm512_load_ps(r), a0);
+      a1 = _mm512_fmadd_ps(v, _mm512_load_ps(r + 16), a1);
+      a2 = _mm512_fmadd_ps(v, _mm512_load_ps(r + 32), a2);
+      a3 = _mm512_fmadd_ps(v, _mm512_load_ps(r + 48), a3);
+    }
+  }
+  _mm512_store_ps(acc, a0);
+  _mm512_store_ps(acc + 16, a1);
+  _mm512_store_ps(acc + 32, a2);
+  _mm512_store_ps(acc + 48, a3);
+}
+
+// RT rows x 32 columns.
+template <int RT>
+__attribute__((target("avx512f"))) void dense_block512(const float* panel, const float* const* x, int K, float* acc) {
+  __m512 c[RT][2];
+#pragma GCC unroll 8
+  for (int i = 0; i < RT; ++i) {
+    c[i][0] = _mm512_load_ps(acc + sz(i) * kP);
+    c[i][1] = _mm512_load_ps(acc + sz(i) * kP + 16);
+  }
+  for (int k = 0; k < K; ++k) {
+    const __m512 w0 = _mm512_load_ps(panel + sz(k) * kP), w1 = _mm512_load_ps(panel + sz(k) * kP + 16);
+#pragma GCC unroll 8
+    for (int i = 0; i < RT; ++i) {
+      const __m512 xb = _mm512_set1_ps(x[i][k]);
+      c[i][0] = _mm512_fmadd_ps(xb, w0, c[i][0]);
+      c[i][1] = _mm512_fmadd_ps(xb, w1, c[i][1]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int i = 0; i < RT; ++i) {
+    _mm512_store_ps(acc + sz(i) * kP, c[i][0]);
+    _mm512_store_ps(acc + sz(i) * kP + 16, c[i][1]);
+  }
+}
+
+void dense_rows512(const SpikeWeights& w, int p, const float* const* x, int rt, float* acc) {
+  const int valid = std::min(kP, w.out() - p * kP);
+  for (int c = 0; c < valid; c += 32) {
+    const float* pan = w.panel(p) + c;
+    switch (rt) {
+      case 1: dense_block512<1>(pan, x, w.in(), acc + c); break;
+      case 2: dense_block512<2>(pan, x, w.in(), acc + c); break;
+      case 3: dense_block512<3>(pan, x, w.in(), acc + c); break;
+      case 4: dense_block512<4>(pan, x, w.in(), acc + c); break;
+      case 5: dense_block512<5>(pan, x, w.in(), acc + c); break;
+      default: dense_block512<6>(pan, x, w.in(), acc + c); break;
+    }
+  }
+}
+#endif
+
 void dense_rows(const SpikeWeights& w, int p, const float* const* x, int rt, float* acc) {
   const int valid = std::min(kP, w.out() - p * kP);
   for (int c = 0; c < valid; c += kColTile) {
@@ -173,6 +248,16 @@ int gather_nonzero(const float* x, int n, bool binary, int* idx, float* val) {
 
 }  // namespace
 
+bool set_spike_product_avx512(bool on) {
+#ifdef CASRL_SPIKE_AVX512
+  g_avx512.store(on && __builtin_cpu_supports("avx512f") != 0);
+  return has_avx512();
+#else
+  (void)on;
+  return false;
+#endif
+}
+
 void SpikeWeights::assign(const float* w, int in, int row0, int out, const float* bias) {
   in_ = in;
   out_ = out;
@@ -217,7 +302,15 @@ void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* ro
         const int rt = std::min(kRowTile, n_rows - j0);
         for (int i = 0; i < rt; ++i) xr[i] = X + sz(rows[j0 + i]) * sz(ldx);
         for (int i = 0; i < rt; ++i) load_init(w, p, init, Y + sz(rows[j0 + i]) * sz(ldy), acc + sz(i) * kP);
+#ifdef CASRL_SPIKE_AVX512
+        if (has_avx512()) {
+          dense_rows512(w, p, xr, rt, acc);
+        } else {
+          dense_rows(w, p, xr, rt, acc);
+        }
+#else
         dense_rows(w, p, xr, rt, acc);
+#endif
         for (int i = 0; i < rt; ++i) store(w, p, acc + sz(i) * kP, Y + sz(rows[j0 + i]) * sz(ldy));
       }
     }
@@ -233,12 +326,26 @@ void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* ro
     used += gather_nonzero(X + sz(rows[j]) * sz(ldx), K, binary, s.idx.data() + used, binary ? nullptr : s.val.data() + used);
     s.start[sz(j) + 1] = used;
   }
+#ifdef CASRL_SPIKE_AVX512
+  const bool wide = has_avx512();
+#endif
   for (int p = 0; p < w.panels(); ++p) {
     const float* pan = w.panel(p);
     for (int j = 0; j < n_rows; ++j) {
       float* y = Y + sz(rows[j]) * sz(ldy);
       load_init(w, p, init, y, acc);
       const int b = s.start[sz(j)], n = s.start[sz(j) + 1] - b;
+#ifdef CASRL_SPIKE_AVX512
+      if (wide) {
+        if (binary) {
+          sparse_panel512<true>(pan, s.idx.data() + b, nullptr, n, acc);
+        } else {
+          sparse_panel512<false>(pan, s.idx.data() + b, s.val.data() + b, n, acc);
+        }
+        store(w, p, acc, y);
+        continue;
+      }
+#endif
       if (binary) {
         sparse_panel<true>(pan, s.idx.data() + b, nullptr, n, acc);
       } else {

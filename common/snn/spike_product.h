@@ -6,10 +6,25 @@
 // (fma(x, w, acc) with x = 1 is acc + w, with x = 0 it is acc), so the dense kernel (every input, FMA with the
 // 0/1 value) and the sparse one (the weight rows of the active inputs only) give the same bits, and a row's
 // result never depends on what else is in the batch. Which one runs is chosen per product by measured density.
-#include <Eigen/Core>
+#include <cstddef>
+#include <new>
 #include <vector>
 
 namespace casrl::snn {
+
+// Cache-line (64-byte) aligned storage, for whole-register loads of 512-bit vectors.
+template <class T>
+struct CacheAligned {
+  using value_type = T;
+  CacheAligned() = default;
+  template <class U>
+  CacheAligned(const CacheAligned<U>&) {}  // NOLINT: allocator conversion
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
+  bool operator==(const CacheAligned&) const { return true; }
+};
+template <class T>
+using AlignedVector = std::vector<T, CacheAligned<T>>;
 
 // W^T of a Linear layer in panels of kPanel output columns: panel p holds, for every input k, the weights of
 // outputs p*kPanel .. p*kPanel+kPanel-1 contiguously (zero-padded), so a product streams one cache-resident panel
@@ -28,8 +43,8 @@ class SpikeWeights {
 
  private:
   int in_ = 0, out_ = 0, panels_ = 0;
-  std::vector<float, Eigen::aligned_allocator<float>> w_;
-  std::vector<float, Eigen::aligned_allocator<float>> b_;
+  AlignedVector<float> w_;
+  AlignedVector<float> b_;
 };
 
 enum class ProductKernel { kAuto, kSparse, kDense };
@@ -42,10 +57,14 @@ inline constexpr double kDenseDensity = 0.35;
 struct SpikeProductScratch {
   std::vector<int> start, idx;
   std::vector<float> val;
-  std::vector<float, Eigen::aligned_allocator<float>> acc;
+  AlignedVector<float> acc;
   std::vector<int> all_rows;
   long long dense_calls = 0, sparse_calls = 0;  // how often each kernel ran (for tests and profiling)
 };
+
+// Whether the kernels use 512-bit registers (default: when the CPU has AVX-512F). Same bits either way; tests turn
+// it off to compare. Returns the setting now in force.
+bool set_spike_product_avx512(bool on);
 
 // For every listed row r (rows == nullptr: r = 0 .. R-1): Y[r][o] = init + sum_k X[r][k] W[k][o], k ascending.
 // X: row r at X + r*ldx, width w.in(); Y: row r at Y + r*ldy, width w.out(). binary: X holds only 0 and 1.

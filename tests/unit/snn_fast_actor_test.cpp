@@ -90,13 +90,17 @@ TEST_CASE("spike product: dense and sparse kernels give the same bits as ascendi
         for (auto& v : y0) v = static_cast<float>(rng.uniform(-3.0, 3.0));
         for (const ProductInit init : {ProductInit::kZero, ProductInit::kBias, ProductInit::kAccumulate}) {
           const auto ref = reference(w, b, sh.in, sh.out, x, sh.rows, init, y0);
-          for (const ProductKernel k : {ProductKernel::kSparse, ProductKernel::kDense, ProductKernel::kAuto}) {
-            SpikeProductScratch s;
-            std::vector<float> y = y0;
-            casrl::snn::spike_product(sw, x.data(), sh.in, nullptr, sh.rows, init, y.data(), sh.out, k, binary, s);
-            CAPTURE(sh.in, sh.out, sh.rows, binary, density, static_cast<int>(init), static_cast<int>(k));
-            REQUIRE(y == ref);
+          for (const bool wide : {false, true}) {  // 256- and (where the CPU has them) 512-bit registers
+            const bool used = casrl::snn::set_spike_product_avx512(wide);
+            for (const ProductKernel k : {ProductKernel::kSparse, ProductKernel::kDense, ProductKernel::kAuto}) {
+              SpikeProductScratch s;
+              std::vector<float> y = y0;
+              casrl::snn::spike_product(sw, x.data(), sh.in, nullptr, sh.rows, init, y.data(), sh.out, k, binary, s);
+              CAPTURE(sh.in, sh.out, sh.rows, binary, density, static_cast<int>(init), static_cast<int>(k), used);
+              REQUIRE(y == ref);
+            }
           }
+          casrl::snn::set_spike_product_avx512(true);
         }
       }
     }
