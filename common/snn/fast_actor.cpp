@@ -76,23 +76,28 @@ struct FastActor::Impl {
   SpikeWeights embed, vproj, proj, mlp1, mlp2, atf, host, fc2, out;
   Gate g1, g2;
   bool loaded = false;
-  SpikeProductScratch sc;
   // Scratch, grown on demand (no allocation once warm). Position rows t*P+p, agent rows t*B+b.
   std::vector<float> oth, e_c, e_s, v_c, v_s, z, a1_c, a1_s, m1_c, m1_s, m2_c, m2_s;
   std::vector<float> g_z, g_r, g_rx, g_h;
   std::vector<float> sum_o2, atf_c, atf_s, h_c, h_s, fin, f_c, f_s, o_c, o_v, logits_buf;
   std::vector<int> off, z_rows;
 
-  void product(const SpikeWeights& w, const std::vector<float>& x, int ldx, const int* rows, int n, ProductInit init,
-               std::vector<float>& y, ProductKernel k, bool binary = true) {
-    spike_product(w, x.data(), ldx, rows, n, init, y.data(), w.out(), k, binary, sc);
+  SpikeInput in_x, in_y, in_rx;  // a layer's gathered input (reused by every product that reads it)
+  long long dense_calls = 0, sparse_calls = 0;
+
+  void gather(SpikeInput& in, const std::vector<float>& x, int width, int rows, ProductKernel k, bool binary = true) {
+    in.gather(x.data(), width, width, nullptr, rows, binary, k);
+    ++(in.dense() ? dense_calls : sparse_calls);
+  }
+  void product(const SpikeWeights& w, const SpikeInput& in, ProductInit init, std::vector<float>& y) {
+    spike_product(w, in, init, y.data(), w.out());
   }
 
-  // Spiking gate on R rows: x, y binary [R, E]; x is replaced by o = (1 - z) x + z h. Rows where no z gate fires
-  // are o = x exactly, so r and h are computed only for the rows where one does.
-  void gate(const Gate& g, int R, int E, std::vector<float>& x, const std::vector<float>& y, ProductKernel k) {
-    product(g.Wz, y, E, nullptr, R, ProductInit::kZero, g_z, k);
-    product(g.Uz, x, E, nullptr, R, ProductInit::kAccumulate, g_z, k);
+  // Spiking gate on R rows: x, y binary [R, E], gathered in xi, yi; x is replaced by o = (1 - z) x + z h. Rows
+  // where no z gate fires are o = x exactly, so r and h are computed only for the rows where one does.
+  void gate(const Gate& g, int R, int E, std::vector<float>& x, const SpikeInput& xi, const SpikeInput& yi,
+            ProductKernel k) {
+    spike_product(g.Wz, yi, ProductInit::kZero, g_z.data(), E, &g.Uz, &xi);
     z_rows.clear();
     for (int r = 0; r < R; ++r) {
       float* zr = g_z.data() + sz(r) * sz(E);
@@ -105,14 +110,14 @@ struct FastActor::Impl {
     }
     if (z_rows.empty()) return;
     const int n = static_cast<int>(z_rows.size());
-    product(g.Wr, y, E, z_rows.data(), n, ProductInit::kZero, g_r, k);
-    product(g.Ur, x, E, z_rows.data(), n, ProductInit::kAccumulate, g_r, k);
+    spike_product(g.Wr, yi, ProductInit::kZero, g_r.data(), E, &g.Ur, &xi, z_rows.data(), n);
+    std::fill(g_rx.begin(), g_rx.begin() + static_cast<std::ptrdiff_t>(sz(R) * sz(E)), 0.0F);
     for (int r : z_rows) {
       const std::size_t o0 = sz(r) * sz(E);
       for (int c = 0; c < E; ++c) g_rx[o0 + sz(c)] = x[o0 + sz(c)] != 0.0F && g_r[o0 + sz(c)] >= 0.0F ? 1.0F : 0.0F;
     }
-    product(g.Wg, y, E, z_rows.data(), n, ProductInit::kZero, g_h, k);
-    product(g.Ug, g_rx, E, z_rows.data(), n, ProductInit::kAccumulate, g_h, k);
+    gather(in_rx, g_rx, E, R, k);
+    spike_product(g.Wg, yi, ProductInit::kZero, g_h.data(), E, &g.Ug, &in_rx, z_rows.data(), n);
     for (int r : z_rows) {
       const std::size_t o0 = sz(r) * sz(E);
       for (int c = 0; c < E; ++c) {
@@ -149,7 +154,7 @@ void FastActor::load(const ParamSet<float>& ps) {
   m.loaded = true;
 }
 
-std::pair<long long, long long> FastActor::kernel_calls() const { return {impl_->sc.dense_calls, impl_->sc.sparse_calls}; }
+std::pair<long long, long long> FastActor::kernel_calls() const { return {impl_->dense_calls, impl_->sparse_calls}; }
 
 void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   Impl& m = *impl_;
@@ -183,13 +188,17 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       const float* src = batch.other.data() + sz(b) * sz(batch.N_max) * kOtherDim;
       std::copy(src, src + sz(batch.lengths[sz(b)]) * kOtherDim, m.oth.data() + sz(m.off[sz(b)]) * kOtherDim);
     }
-    m.product(m.embed, m.oth, kOtherDim, nullptr, P, ProductInit::kBias, m.e_c, ProductKernel::kDense, false);
+    m.gather(m.in_x, m.oth, kOtherDim, P, ProductKernel::kDense, false);
+    m.product(m.embed, m.in_x, ProductInit::kBias, m.e_c);
     repeat_steps(T, sz(P) * sz(E), m.e_c);  // a constant current
     lif<true>(1.0F, T, P, E, m.e_c.data(), m.e_s.data());
-    m.product(m.vproj, m.e_s, E, nullptr, R, ProductInit::kBias, m.v_c, k);
+    SpikeInput& in_e = m.in_x;  // emb spikes: the V projection's and gate 1's x input
+    m.gather(in_e, m.e_s, E, R, k);
+    m.product(m.vproj, in_e, ProductInit::kBias, m.v_c);
     lif<false>(1.0F, T, P, I, m.v_c.data(), m.v_s.data());
     // Attention = causal mask: u_i = mean_{j<=i} V_j, so proj(u_i) = (sum_{j<=i} V_j W) / (i+1) + b.
-    m.product(m.proj, m.v_s, I, nullptr, R, ProductInit::kZero, m.z, k);
+    m.gather(m.in_y, m.v_s, I, R, k);
+    m.product(m.proj, m.in_y, ProductInit::kZero, m.z);
     const float* pb = m.proj.bias();
     for (int t = 0; t < T; ++t) {
       for (int b = 0; b < B; ++b) {
@@ -208,13 +217,17 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       }
     }
     lif<true>(1.0F, T, P, E, m.a1_c.data(), m.a1_s.data());
+    m.gather(m.in_y, m.a1_s, E, R, k);
     std::vector<float>& o1 = m.e_s;  // gate 1 output, in place of its x input
-    m.gate(m.g1, R, E, o1, m.a1_s, k);
-    m.product(m.mlp1, o1, E, nullptr, R, ProductInit::kBias, m.m1_c, k);
+    m.gate(m.g1, R, E, o1, in_e, m.in_y, k);
+    m.gather(m.in_x, o1, E, R, k);  // o1: mlp1's and gate 2's x input
+    m.product(m.mlp1, m.in_x, ProductInit::kBias, m.m1_c);
     lif<true>(1.0F, T, P, M, m.m1_c.data(), m.m1_s.data());
-    m.product(m.mlp2, m.m1_s, M, nullptr, R, ProductInit::kBias, m.m2_c, k);
+    m.gather(m.in_y, m.m1_s, M, R, k);
+    m.product(m.mlp2, m.in_y, ProductInit::kBias, m.m2_c);
     lif<true>(1.0F, T, P, E, m.m2_c.data(), m.m2_s.data());
-    m.gate(m.g2, R, E, o1, m.m2_s, k);  // o2, in place of o1
+    m.gather(m.in_y, m.m2_s, E, R, k);
+    m.gate(m.g2, R, E, o1, m.in_x, m.in_y, k);  // o2, in place of o1
   }
 
   // ATF: current = W sum_i o2_i + n b (the bias counted n times), per agent and step.
@@ -228,7 +241,8 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       }
     }
   }
-  m.product(m.atf, m.sum_o2, E, nullptr, RB, ProductInit::kZero, m.atf_c, k, false);
+  m.gather(m.in_x, m.sum_o2, E, RB, k, false);
+  m.product(m.atf, m.in_x, ProductInit::kZero, m.atf_c);
   for (int t = 0; t < T; ++t) {
     for (int b = 0; b < B; ++b) {
       const float n = static_cast<float>(batch.lengths[sz(b)]);
@@ -238,7 +252,8 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   }
   lif<true>(0.5F, T, B, A, m.atf_c.data(), m.atf_s.data());
   // Host branch (a constant current), then fc2 on [host spikes | ATF spikes] and the leaky output.
-  m.product(m.host, batch.host, kHostDim, nullptr, B, ProductInit::kBias, m.h_c, ProductKernel::kDense, false);
+  m.gather(m.in_x, batch.host, kHostDim, B, ProductKernel::kDense, false);
+  m.product(m.host, m.in_x, ProductInit::kBias, m.h_c);
   repeat_steps(T, sz(B) * sz(O), m.h_c);
   std::vector<float>& h_s = m.h_s;
   h_s.resize(sz(RB) * sz(O));
@@ -249,9 +264,11 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
     std::copy(m.atf_s.begin() + static_cast<std::ptrdiff_t>(sz(r) * sz(A)), m.atf_s.begin() + static_cast<std::ptrdiff_t>(sz(r + 1) * sz(A)),
               m.fin.begin() + static_cast<std::ptrdiff_t>(sz(r) * sz(O + A) + sz(O)));
   }
-  m.product(m.fc2, m.fin, O + A, nullptr, RB, ProductInit::kBias, m.f_c, k);
+  m.gather(m.in_x, m.fin, O + A, RB, k);
+  m.product(m.fc2, m.in_x, ProductInit::kBias, m.f_c);
   lif<true>(0.5F, T, B, F, m.f_c.data(), m.f_s.data());
-  m.product(m.out, m.f_s, F, nullptr, RB, ProductInit::kBias, m.o_c, k);
+  m.gather(m.in_x, m.f_s, F, RB, k);
+  m.product(m.out, m.in_x, ProductInit::kBias, m.o_c);
   for (int b = 0; b < B; ++b) {
     float* ov = m.o_v.data() + sz(b) * sz(K);
     for (int t = 0; t < T; ++t) {

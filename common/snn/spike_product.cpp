@@ -4,6 +4,7 @@
 #include <cmath>
 #include <atomic>
 #include <cstring>
+#include <stdexcept>
 
 #if defined(__AVX2__) && defined(__FMA__)
 #include <immintrin.h>
@@ -272,88 +273,112 @@ void SpikeWeights::assign(const float* w, int in, int row0, int out, const float
   }
 }
 
-void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* rows, int n_rows, ProductInit init,
-                   float* Y, int ldy, ProductKernel kernel, bool binary, SpikeProductScratch& s) {
-  if (n_rows <= 0) return;
+void SpikeInput::gather(const float* X, int ldx, int width, const int* rows, int n_rows, bool binary,
+                        ProductKernel kernel) {
+  x_ = X;
+  ldx_ = ldx;
+  width_ = width;
+  n_rows_ = std::max(0, n_rows);
+  binary_ = binary;
   if (rows == nullptr) {
-    if (s.all_rows.size() < sz(n_rows)) {
-      const std::size_t old = s.all_rows.size();
-      s.all_rows.resize(sz(n_rows));
-      for (std::size_t r = old; r < s.all_rows.size(); ++r) s.all_rows[r] = static_cast<int>(r);
+    if (all_rows_.size() < sz(n_rows_)) {
+      const std::size_t old = all_rows_.size();
+      all_rows_.resize(sz(n_rows_));
+      for (std::size_t r = old; r < all_rows_.size(); ++r) all_rows_[r] = static_cast<int>(r);
     }
-    rows = s.all_rows.data();
+    rows = all_rows_.data();
   }
-  const int K = w.in();
-  s.acc.resize(sz(kRowTile) * kP);
-  float* acc = s.acc.data();
-  bool dense = kernel == ProductKernel::kDense;
-  if (kernel == ProductKernel::kAuto) {
+  rows_ = rows;
+  dense_ = kernel == ProductKernel::kDense;
+  if (kernel == ProductKernel::kAuto) {  // count first: a dense input is never gathered
     long long nnz = 0;
-    for (int j = 0; j < n_rows; ++j) {
-      nnz += count_nonzero(X + sz(rows[j]) * sz(ldx), K);
-    }
-    dense = static_cast<double>(nnz) >= kDenseDensity * static_cast<double>(n_rows) * static_cast<double>(K);
+    for (int j = 0; j < n_rows_; ++j) nnz += count_nonzero(X + sz(rows[j]) * sz(ldx), width);
+    dense_ = static_cast<double>(nnz) >= kDenseDensity * static_cast<double>(n_rows_) * static_cast<double>(width);
   }
-  if (dense) {
-    ++s.dense_calls;
+  if (dense_) return;
+  start_.resize(sz(n_rows_) + 1);
+  if (idx_.size() < sz(n_rows_) * sz(width)) idx_.resize(sz(n_rows_) * sz(width));
+  if (!binary && val_.size() < sz(n_rows_) * sz(width)) val_.resize(sz(n_rows_) * sz(width));
+  start_[0] = 0;
+  int used = 0;
+  for (int j = 0; j < n_rows_; ++j) {
+    used += gather_nonzero(X + sz(rows[j]) * sz(ldx), width, binary, idx_.data() + used,
+                           binary ? nullptr : val_.data() + used);
+    start_[sz(j) + 1] = used;
+  }
+}
+
+namespace {
+
+// acc rows i < rt (stride kP) += the term's products for its rows j[0..rt) in panel p.
+void accumulate(const SpikeWeights& w, const SpikeInput& in, int p, const int* j, int rt, float* acc, bool wide) {
+  if (in.dense()) {
     const float* xr[kRowTile];
-    for (int p = 0; p < w.panels(); ++p) {  // one panel stays in cache for all rows
-      for (int j0 = 0; j0 < n_rows; j0 += kRowTile) {
-        const int rt = std::min(kRowTile, n_rows - j0);
-        for (int i = 0; i < rt; ++i) xr[i] = X + sz(rows[j0 + i]) * sz(ldx);
-        for (int i = 0; i < rt; ++i) load_init(w, p, init, Y + sz(rows[j0 + i]) * sz(ldy), acc + sz(i) * kP);
+    for (int i = 0; i < rt; ++i) xr[i] = in.x() + sz(in.row(j[i])) * sz(in.ldx());
 #ifdef CASRL_SPIKE_AVX512
-        if (has_avx512()) {
-          dense_rows512(w, p, xr, rt, acc);
-        } else {
-          dense_rows(w, p, xr, rt, acc);
-        }
-#else
-        dense_rows(w, p, xr, rt, acc);
-#endif
-        for (int i = 0; i < rt; ++i) store(w, p, acc + sz(i) * kP, Y + sz(rows[j0 + i]) * sz(ldy));
-      }
+    if (wide) {
+      dense_rows512(w, p, xr, rt, acc);
+      return;
     }
+#endif
+    (void)wide;
+    dense_rows(w, p, xr, rt, acc);
     return;
   }
-  ++s.sparse_calls;
-  s.start.resize(sz(n_rows) + 1);
-  if (s.idx.size() < sz(n_rows) * sz(K)) s.idx.resize(sz(n_rows) * sz(K));
-  if (!binary && s.val.size() < sz(n_rows) * sz(K)) s.val.resize(sz(n_rows) * sz(K));
-  s.start[0] = 0;
-  int used = 0;
-  for (int j = 0; j < n_rows; ++j) {
-    used += gather_nonzero(X + sz(rows[j]) * sz(ldx), K, binary, s.idx.data() + used, binary ? nullptr : s.val.data() + used);
-    s.start[sz(j) + 1] = used;
-  }
+  const float* pan = w.panel(p);
+  for (int i = 0; i < rt; ++i) {
+    const int b = in.start()[j[i]], n = in.start()[j[i] + 1] - b;
+    float* a = acc + sz(i) * kP;
 #ifdef CASRL_SPIKE_AVX512
-  const bool wide = has_avx512();
-#endif
-  for (int p = 0; p < w.panels(); ++p) {
-    const float* pan = w.panel(p);
-    for (int j = 0; j < n_rows; ++j) {
-      float* y = Y + sz(rows[j]) * sz(ldy);
-      load_init(w, p, init, y, acc);
-      const int b = s.start[sz(j)], n = s.start[sz(j) + 1] - b;
-#ifdef CASRL_SPIKE_AVX512
-      if (wide) {
-        if (binary) {
-          sparse_panel512<true>(pan, s.idx.data() + b, nullptr, n, acc);
-        } else {
-          sparse_panel512<false>(pan, s.idx.data() + b, s.val.data() + b, n, acc);
-        }
-        store(w, p, acc, y);
-        continue;
-      }
-#endif
-      if (binary) {
-        sparse_panel<true>(pan, s.idx.data() + b, nullptr, n, acc);
+    if (wide) {
+      if (in.binary()) {
+        sparse_panel512<true>(pan, in.idx() + b, nullptr, n, a);
       } else {
-        sparse_panel<false>(pan, s.idx.data() + b, s.val.data() + b, n, acc);
+        sparse_panel512<false>(pan, in.idx() + b, in.val() + b, n, a);
       }
-      store(w, p, acc, y);
+      continue;
+    }
+#endif
+    if (in.binary()) {
+      sparse_panel<true>(pan, in.idx() + b, nullptr, n, a);
+    } else {
+      sparse_panel<false>(pan, in.idx() + b, in.val() + b, n, a);
     }
   }
+}
+
+}  // namespace
+
+void spike_product(const SpikeWeights& w, const SpikeInput& in, ProductInit init, float* Y, int ldy,
+                   const SpikeWeights* w2, const SpikeInput* in2, const int* sub, int n_sub) {
+  if (w.in() != in.width() || (w2 != nullptr && (in2 == nullptr || w2->in() != in2->width() || w2->out() != w.out() ||
+                                                 in2->rows() != in.rows()))) {
+    throw std::invalid_argument("spike_product: weights and inputs do not fit");
+  }
+  if (sub == nullptr) n_sub = in.rows();
+  if (n_sub <= 0) return;
+  alignas(64) float acc[kRowTile * kP];
+  const bool wide = has_avx512();
+  int j[kRowTile];
+  for (int p = 0; p < w.panels(); ++p) {  // one panel stays in cache for all rows
+    for (int j0 = 0; j0 < n_sub; j0 += kRowTile) {
+      const int rt = std::min(kRowTile, n_sub - j0);
+      for (int i = 0; i < rt; ++i) {
+        j[i] = sub == nullptr ? j0 + i : sub[j0 + i];
+        load_init(w, p, init, Y + sz(in.row(j[i])) * sz(ldy), acc + sz(i) * kP);
+      }
+      accumulate(w, in, p, j, rt, acc, wide);
+      if (w2 != nullptr) accumulate(*w2, *in2, p, j, rt, acc, wide);
+      for (int i = 0; i < rt; ++i) store(w, p, acc + sz(i) * kP, Y + sz(in.row(j[i])) * sz(ldy));
+    }
+  }
+}
+
+void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* rows, int n_rows, ProductInit init,
+                   float* Y, int ldy, ProductKernel kernel, bool binary, SpikeProductScratch& s) {
+  s.in.gather(X, ldx, w.in(), rows, n_rows, binary, kernel);
+  ++(s.in.dense() ? s.dense_calls : s.sparse_calls);
+  spike_product(w, s.in, init, Y, ldy);
 }
 
 }  // namespace casrl::snn

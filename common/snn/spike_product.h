@@ -54,11 +54,34 @@ enum class ProductInit { kZero, kBias, kAccumulate };  // start each output at 0
 // see docs/benchmarks.md: the two meet near 0.3-0.4 of the inputs active at the paper widths).
 inline constexpr double kDenseDensity = 0.35;
 
+// The active inputs of the rows of X, gathered once and used by every product with that input; also decides the
+// kernel (dense when kDense, or kAuto and at least kDenseDensity of the inputs are nonzero). X must stay alive.
+class SpikeInput {
+ public:
+  // rows == nullptr: rows 0 .. n_rows-1. binary: X holds only 0 and 1.
+  void gather(const float* X, int ldx, int width, const int* rows, int n_rows, bool binary, ProductKernel kernel);
+  int rows() const { return n_rows_; }
+  int row(int j) const { return rows_[j]; }  // the X / Y row of list entry j
+  int width() const { return width_; }
+  bool dense() const { return dense_; }
+  bool binary() const { return binary_; }
+  const float* x() const { return x_; }
+  int ldx() const { return ldx_; }
+  const int* start() const { return start_.data(); }
+  const int* idx() const { return idx_.data(); }
+  const float* val() const { return val_.data(); }
+
+ private:
+  const float* x_ = nullptr;
+  const int* rows_ = nullptr;
+  int ldx_ = 0, width_ = 0, n_rows_ = 0;
+  bool binary_ = true, dense_ = false;
+  std::vector<int> all_rows_, start_, idx_;
+  std::vector<float> val_;
+};
+
 struct SpikeProductScratch {
-  std::vector<int> start, idx;
-  std::vector<float> val;
-  AlignedVector<float> acc;
-  std::vector<int> all_rows;
+  SpikeInput in;
   long long dense_calls = 0, sparse_calls = 0;  // how often each kernel ran (for tests and profiling)
 };
 
@@ -66,7 +89,15 @@ struct SpikeProductScratch {
 // it off to compare. Returns the setting now in force.
 bool set_spike_product_avx512(bool on);
 
-// For every listed row r (rows == nullptr: r = 0 .. R-1): Y[r][o] = init + sum_k X[r][k] W[k][o], k ascending.
+// For the entries j of `sub` (sub == nullptr: every entry of in's row list), row r = in.row(j):
+// Y[r][o] = init + sum_k X[r][k] W[k][o] (+ sum_k X2[r][k] W2[k][o] when w2 is given), k ascending, term 1 first.
+// in2 must list the same rows as in. Y: row r at Y + r*ldy, width w.out().
+void spike_product(const SpikeWeights& w, const SpikeInput& in, ProductInit init, float* Y, int ldy,
+                   const SpikeWeights* w2 = nullptr, const SpikeInput* in2 = nullptr, const int* sub = nullptr,
+                   int n_sub = 0);
+
+// One product on an input gathered into s.in: for every listed row r (rows == nullptr: r = 0 .. R-1),
+// Y[r][o] = init + sum_k X[r][k] W[k][o], k ascending.
 // X: row r at X + r*ldx, width w.in(); Y: row r at Y + r*ldy, width w.out(). binary: X holds only 0 and 1.
 void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* rows, int n_rows, ProductInit init,
                    float* Y, int ldy, ProductKernel kernel, bool binary, SpikeProductScratch& s);
