@@ -26,6 +26,11 @@ int main(int argc, char** argv) {
              "checkpoints/ catalogue --pin reads (no default).");
   app.add_option("--batch-window-us", window_us, "How long a request waits for others to share its forward pass")
       ->capture_default_str();
+  double quiet_us = opt.batch_quiet_s * 1e6;
+  app.add_option("--batch-quiet-us", quiet_us,
+                 "A batch closes early once no request arrived for this long (a lockstep burst is over); "
+                 ">= the window: wait the whole window")
+      ->capture_default_str();
   app.add_option("--max-batch", opt.max_batch, "Largest batch")->capture_default_str();
   app.add_option("--max-neighbours", opt.max_neighbours, "Neighbours observed (0: what the model was trained with)")
       ->capture_default_str();
@@ -59,6 +64,7 @@ int main(int argc, char** argv) {
     }
     opt.checkpoint = checkpoint;
     opt.batch_window_s = window_us * 1e-6;
+    opt.batch_quiet_s = quiet_us * 1e-6;
     opt.domain = common.resolved_domain();
     opt.metrics = common.metrics;
     opt.stop = &casrl::install_stop_handlers();

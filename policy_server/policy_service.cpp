@@ -265,6 +265,7 @@ struct PolicyServer::Impl {
 
   void batch_loop() {
     const auto window = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.batch_window_s));
+    const auto quiet = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.batch_quiet_s));
     const auto max_batch = static_cast<std::size_t>(std::max(1, opt.max_batch));
     std::vector<Pending> batch;
     while (true) {
@@ -279,10 +280,14 @@ struct PolicyServer::Impl {
           swap_if_staged();
           continue;
         }
-        // The first request waits at most `window` for others to join its batch.
+        // The first request waits at most `window` for others to join its batch, and no longer than `quiet`
+        // after the newest one: robots stepping in lockstep arrive in one burst, and once it is over, waiting
+        // for the rest of the window only adds latency.
         const auto deadline = queue.front().arrived + window;
-        while (!done.load() && queue.size() < max_batch && Clock::now() < deadline) {
-          q_cv.wait_until(lock, deadline);
+        while (!done.load() && queue.size() < max_batch) {
+          const auto now = Clock::now(), until = std::min(deadline, queue.back().arrived + quiet);
+          if (now >= until) break;
+          q_cv.wait_until(lock, until);
         }
         const std::size_t n = std::min(max_batch, queue.size());
         for (std::size_t i = 0; i < n; ++i) {

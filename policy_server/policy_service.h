@@ -29,6 +29,7 @@ struct ServerOptions {
   std::filesystem::path run_dir;               // kPin
   std::int64_t pin_version = -1;               // kPin: >= 0 a version, -1 latest, -2 best
   double batch_window_s = 200e-6;              // how long the first request of a batch waits for company
+  double batch_quiet_s = 50e-6;                // ... but the batch closes once no request came for this long
   int max_batch = 256;
   int max_neighbours = 0;                      // 0: what the model was trained with
   double reload_poll_s = 0.25;                 // --checkpoint: how often the file is checked for replacement

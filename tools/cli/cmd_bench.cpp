@@ -118,10 +118,13 @@ void add_bench_command(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--robots", *robots, "serve: robot counts")->capture_default_str();
   sub->add_option("--batch-window-us", *window_us, "serve: the server's batch window")->capture_default_str();
-  sub->callback([args, dds, robots, window_us, serve_ckpt] {
+  auto quiet_us = std::make_shared<double>(50);
+  sub->add_option("--batch-quiet-us", *quiet_us, "serve: the server closes a batch after this long without requests")
+      ->capture_default_str();
+  sub->callback([args, dds, robots, window_us, quiet_us, serve_ckpt] {
     if (args->what == "serve") {
       run_serve_bench(dds->preset, *serve_ckpt, parse_int_list(*robots, "--robots"), args->reps, dds->seconds,
-                      dds->domain, *window_us, dds->secure);
+                      dds->domain, *window_us, dds->secure, *quiet_us);
     } else if (args->what == "sim") {
       run_bench(*args);
     } else {

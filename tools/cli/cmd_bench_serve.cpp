@@ -121,10 +121,11 @@ struct ServedEndpoint {
   std::unique_ptr<transport::Participant> participant;
   std::unique_ptr<transport::ServiceClient<ActRequest, ActReply>> client;
 
-  ServedEndpoint(const fs::path& ckpt, int domain, double window_us, const std::string& secure, const fs::path& log) {
+  ServedEndpoint(const fs::path& ckpt, int domain, double window_us, double quiet_us, const std::string& secure,
+                 const fs::path& log) {
     std::vector<std::string> args = {find_sibling_exe("casrl-policy-server"), "--checkpoint", ckpt.string(),
                                      "--domain", std::to_string(domain), "--batch-window-us",
-                                     fmt::format("{}", window_us)};
+                                     fmt::format("{}", window_us), "--batch-quiet-us", fmt::format("{}", quiet_us)};
     transport::DdsOptions opt(domain);
     if (!secure.empty()) {
       args.insert(args.end(), {"--secure", fs::absolute(secure).string()});
@@ -156,7 +157,7 @@ struct Medians {
 }  // namespace
 
 void run_serve_bench(const std::string& preset, const std::string& checkpoint, const std::vector<int>& robots, int reps,
-                     double seconds, int domain, double window_us, const std::string& secure) {
+                     double seconds, int domain, double window_us, const std::string& secure, double quiet_us) {
   const fs::path dir = fs::temp_directory_path() / ("casrl-bench-serve-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   fs::path ckpt = checkpoint;
@@ -169,12 +170,12 @@ void run_serve_bench(const std::string& preset, const std::string& checkpoint, c
   }
   policy::Policy local = policy::Policy::from_checkpoint(ckpt.string());
   // --secure: a second, secured server on the next domain; every repetition runs plain, secured, in-process.
-  ServedEndpoint plain(ckpt, domain, window_us, "", dir / "server.log");
+  ServedEndpoint plain(ckpt, domain, window_us, quiet_us, "", dir / "server.log");
   std::unique_ptr<ServedEndpoint> secured;
-  if (!secure.empty()) secured = std::make_unique<ServedEndpoint>(ckpt, domain + 1, window_us, secure, dir / "server-secure.log");
+  if (!secure.empty()) secured = std::make_unique<ServedEndpoint>(ckpt, domain + 1, window_us, quiet_us, secure, dir / "server-secure.log");
   fmt::print("policy server over DDS (UDPv4 loopback, one host) vs in-process casrl::policy; preset {} ({}, {}), "
-             "batch window {:.0f} us; {} s per run, median of {} alternating runs{}\n",
-             preset, local.encoder(), ckpt.filename().string(), window_us, seconds, reps,
+             "batch window {:.0f} us (closed after {:.0f} us without requests); {} s per run, median of {} alternating runs{}\n",
+             preset, local.encoder(), ckpt.filename().string(), window_us, quiet_us, seconds, reps,
              secured ? "; secured = DDS-Security (AES-GCM, the fleet's governance), robot-0 -> policy-server" : "");
   fmt::print("{:>6} {:>10} {:>10} {:>14} {:>7} | {:>16} {:>16}", "robots", "p50 us", "p99 us", "decisions/s",
              "batch", "in-proc batch us", "in-proc single us");

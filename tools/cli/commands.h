@@ -52,7 +52,7 @@ struct DdsBenchArgs {
 void run_dds_bench(const std::string& what, const DdsBenchArgs& a);
 // `casrl bench serve` (cmd_bench_serve.cpp).
 void run_serve_bench(const std::string& preset, const std::string& checkpoint, const std::vector<int>& robots, int reps,
-                     double seconds, int domain, double window_us, const std::string& secure = "");
+                     double seconds, int domain, double window_us, const std::string& secure = "", double quiet_us = 50);
 
 // Path of a casrl executable built beside this one (casrl-learner, casrl-worker): the same folder, then the
 // build tree's process folders. Throws Error naming the places looked in.
