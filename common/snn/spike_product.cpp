@@ -151,6 +151,69 @@ __attribute__((target("avx512f"))) void sparse_panel512(const float* panel, cons
   _mm512_store_ps(acc + 48, a3);
 }
 
+// Two rows at once (binary inputs): eight independent add chains hide the add latency; each row still adds its
+// inputs in list order.
+__attribute__((target("avx512f"))) void sparse_panel512_2(const float* panel, const int* ia, int na, float* acc_a,
+                                                           const int* ib, int nb, float* acc_b) {
+  __m512 a0 = _mm512_load_ps(acc_a), a1 = _mm512_load_ps(acc_a + 16), a2 = _mm512_load_ps(acc_a + 32),
+         a3 = _mm512_load_ps(acc_a + 48);
+  __m512 b0 = _mm512_load_ps(acc_b), b1 = _mm512_load_ps(acc_b + 16), b2 = _mm512_load_ps(acc_b + 32),
+         b3 = _mm512_load_ps(acc_b + 48);
+  const int n = std::min(na, nb);
+  int e = 0;
+  for (; e < n; ++e) {
+    const float* r = panel + sz(ia[e]) * kP;
+    const float* q = panel + sz(ib[e]) * kP;
+    a0 = _mm512_add_ps(a0, _mm512_load_ps(r));
+    b0 = _mm512_add_ps(b0, _mm512_load_ps(q));
+    a1 = _mm512_add_ps(a1, _mm512_load_ps(r + 16));
+    b1 = _mm512_add_ps(b1, _mm512_load_ps(q + 16));
+    a2 = _mm512_add_ps(a2, _mm512_load_ps(r + 32));
+    b2 = _mm512_add_ps(b2, _mm512_load_ps(q + 32));
+    a3 = _mm512_add_ps(a3, _mm512_load_ps(r + 48));
+    b3 = _mm512_add_ps(b3, _mm512_load_ps(q + 48));
+  }
+  for (int f = e; f < na; ++f) {
+    const float* r = panel + sz(ia[f]) * kP;
+    a0 = _mm512_add_ps(a0, _mm512_load_ps(r));
+    a1 = _mm512_add_ps(a1, _mm512_load_ps(r + 16));
+    a2 = _mm512_add_ps(a2, _mm512_load_ps(r + 32));
+    a3 = _mm512_add_ps(a3, _mm512_load_ps(r + 48));
+  }
+  for (int f = e; f < nb; ++f) {
+    const float* q = panel + sz(ib[f]) * kP;
+    b0 = _mm512_add_ps(b0, _mm512_load_ps(q));
+    b1 = _mm512_add_ps(b1, _mm512_load_ps(q + 16));
+    b2 = _mm512_add_ps(b2, _mm512_load_ps(q + 32));
+    b3 = _mm512_add_ps(b3, _mm512_load_ps(q + 48));
+  }
+  _mm512_store_ps(acc_a, a0);
+  _mm512_store_ps(acc_a + 16, a1);
+  _mm512_store_ps(acc_a + 32, a2);
+  _mm512_store_ps(acc_a + 48, a3);
+  _mm512_store_ps(acc_b, b0);
+  _mm512_store_ps(acc_b + 16, b1);
+  _mm512_store_ps(acc_b + 32, b2);
+  _mm512_store_ps(acc_b + 48, b3);
+}
+
+// The nonzeros of x[0..n) as ascending indices (compress of 16 lanes at a time); idx needs n + 16 slots.
+__attribute__((target("avx512f"))) int gather_nonzero512(const float* x, int n, int* idx) {
+  int k = 0, c = 0;
+  const __m512i step = _mm512_set1_epi32(16);
+  __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  for (; k + 16 <= n; k += 16) {
+    const __mmask16 m = _mm512_cmp_ps_mask(_mm512_loadu_ps(x + k), _mm512_setzero_ps(), _CMP_NEQ_UQ);
+    _mm512_storeu_si512(idx + c, _mm512_maskz_compress_epi32(m, iota));
+    c += __builtin_popcount(static_cast<unsigned>(m));
+    iota = _mm512_add_epi32(iota, step);
+  }
+  for (; k < n; ++k) {
+    if (x[k] != 0.0F) idx[c++] = k;
+  }
+  return c;
+}
+
 // RT rows x 32 columns.
 template <int RT>
 __attribute__((target("avx512f"))) void dense_block512(const float* panel, const float* const* x, int K, float* acc) {
@@ -297,11 +360,18 @@ void SpikeInput::gather(const float* X, int ldx, int width, const int* rows, int
   }
   if (dense_) return;
   start_.resize(sz(n_rows_) + 1);
-  if (idx_.size() < sz(n_rows_) * sz(width)) idx_.resize(sz(n_rows_) * sz(width));
+  if (idx_.size() < sz(n_rows_) * sz(width) + 16) idx_.resize(sz(n_rows_) * sz(width) + 16);  // + compress slack
   if (!binary && val_.size() < sz(n_rows_) * sz(width)) val_.resize(sz(n_rows_) * sz(width));
   start_[0] = 0;
   int used = 0;
   for (int j = 0; j < n_rows_; ++j) {
+#ifdef CASRL_SPIKE_AVX512
+    if (binary && has_avx512()) {
+      used += gather_nonzero512(X + sz(rows[j]) * sz(ldx), width, idx_.data() + used);
+      start_[sz(j) + 1] = used;
+      continue;
+    }
+#endif
     used += gather_nonzero(X + sz(rows[j]) * sz(ldx), width, binary, idx_.data() + used,
                            binary ? nullptr : val_.data() + used);
     start_[sz(j) + 1] = used;
@@ -326,7 +396,17 @@ void accumulate(const SpikeWeights& w, const SpikeInput& in, int p, const int* j
     return;
   }
   const float* pan = w.panel(p);
-  for (int i = 0; i < rt; ++i) {
+  int i = 0;
+#ifdef CASRL_SPIKE_AVX512
+  if (wide && in.binary()) {
+    for (; i + 2 <= rt; i += 2) {
+      const int b0 = in.start()[j[i]], n0 = in.start()[j[i] + 1] - b0;
+      const int b1 = in.start()[j[i + 1]], n1 = in.start()[j[i + 1] + 1] - b1;
+      sparse_panel512_2(pan, in.idx() + b0, n0, acc + sz(i) * kP, in.idx() + b1, n1, acc + sz(i + 1) * kP);
+    }
+  }
+#endif
+  for (; i < rt; ++i) {
     const int b = in.start()[j[i]], n = in.start()[j[i] + 1] - b;
     float* a = acc + sz(i) * kP;
 #ifdef CASRL_SPIKE_AVX512
