@@ -48,3 +48,19 @@ function(casrl_process name)
   # g++ 12 reports a false null dereference inside CLI11::detail::split (inlined std::vector code).
   target_compile_options(casrl_${name} PRIVATE -Wno-null-dereference)
 endfunction()
+
+# The tsan preset loads a Fast DDS built with -fsanitize=thread (deploy/tsan-fastdds.sh, the same Debian source and
+# options as the packaged libfastrtps2.9, so the same headers and ABI) instead of Debian's uninstrumented one, so
+# TSan sees Fast DDS's own locks and atomics. Headers stay Debian's; only the run-time search path changes (an rpath
+# ahead of the system directories), so the tsan tree builds from the same ccache entries either way. Re-run
+# `cmake --preset tsan` after installing the prefix (the rpath is set when the executables are linked).
+set(CASRL_TSAN_FASTDDS "" CACHE PATH "Prefix of a ThreadSanitizer-instrumented Fast DDS (deploy/tsan-fastdds.sh)")
+if(CASRL_TSAN_FASTDDS)
+  if(EXISTS "${CASRL_TSAN_FASTDDS}/.casrl-tsan-done" AND EXISTS "${CASRL_TSAN_FASTDDS}/lib/libfastrtps.so.2.9")
+    list(APPEND CMAKE_BUILD_RPATH "${CASRL_TSAN_FASTDDS}/lib")
+    message(STATUS "casrl: executables load the TSan-instrumented Fast DDS in ${CASRL_TSAN_FASTDDS}/lib")
+  else()
+    message(WARNING "casrl: no instrumented Fast DDS in ${CASRL_TSAN_FASTDDS} (run deploy/tsan-fastdds.sh, then "
+                    "re-run cmake); linking Debian's libfastrtps, whose internal hand-overs TSan reports as races")
+  endif()
+endif()

@@ -29,6 +29,13 @@ add_test(NAME chaos_soak
   COMMAND bash -c "exec \"$0\" chaos --minutes 1.5 --workers 3 --seed 1 --fault-every 5 --domain $(( \${CASRL_TEST_DOMAIN_BASE:-40} + 20 ))"
           $<TARGET_FILE:casrl_cli>)
 set_tests_properties(chaos_soak PROPERTIES LABELS integration TIMEOUT 400 RESOURCE_LOCK casrl_fleet)
+# Chaos soak over network-namespace hosts (learner + discovery server on one, a worker on each other): the same
+# faults plus worker link cuts of 0.5-5.5 s; a cut past --worker-timeout must close the session and the worker must
+# re-register. Skips (77) where the machine forbids network namespaces. DDS domain CASRL_TEST_DOMAIN_BASE + 19.
+add_test(NAME chaos_netns_soak
+  COMMAND bash -c "exec \"$0\" chaos --netns --minutes 1.5 --workers 2 --seed 3 --fault-every 5 --domain $(( \${CASRL_TEST_DOMAIN_BASE:-40} + 19 ))"
+          $<TARGET_FILE:casrl_cli>)
+set_tests_properties(chaos_netns_soak PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 400 RESOURCE_LOCK casrl_fleet)
 # The policy server process over DDS (answers, bad requests, checkpoint reload, --follow during a fleet).
 casrl_add_test(policy_server_test SOURCES policy_server_test.cpp
   LIBS casrl_policy_core casrl::transport casrl::rl casrl::config casrl::core

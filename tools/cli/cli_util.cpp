@@ -61,4 +61,16 @@ std::string find_sibling_exe(const std::string& name) {
   throw Error(name + " not found (looked in" + where + " and $PATH); build it with ./casrl build");
 }
 
+std::string find_system_exe(const std::string& name) {
+  std::string dirs = "/usr/sbin:/sbin:/usr/bin:/bin";
+  if (const char* path = std::getenv("PATH"); path != nullptr) dirs = std::string(path) + ":" + dirs;
+  std::stringstream ss(dirs);
+  for (std::string d; std::getline(ss, d, ':');) {
+    if (d.empty()) continue;
+    const std::filesystem::path c = std::filesystem::path(d) / name;
+    if (::access(c.c_str(), X_OK) == 0) return c.string();
+  }
+  return {};
+}
+
 }  // namespace casrl::cli

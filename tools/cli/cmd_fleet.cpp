@@ -36,6 +36,8 @@ struct FleetArgs {
   double discovery_timeout_s = 60;
   bool restart_learner = false;  // restart a learner that ended abnormally (it resumes from its checkpoint)
   int max_restarts = 10;         // restart budget per process (0: never restart)
+  double worker_timeout_s = -1;  // > 0: the learner's --worker-timeout
+  std::string worker_netns;      // "NAME{}": worker i runs in network namespace NAME<i> (`ip netns exec`)
 };
 
 // A fleet process under supervision: restarted after an abnormal end (a signal or a non-zero exit) with an
@@ -133,9 +135,15 @@ void run_fleet(const FleetArgs& a) {
                                     std::to_string(a.max_policy_lag), "--prefetch", std::to_string(a.prefetch)};
   largs.insert(largs.end(), common.begin(), common.end());
   if (a.updates >= 0) largs.insert(largs.end(), {"--updates", std::to_string(a.updates)});
+  if (a.worker_timeout_s > 0) largs.insert(largs.end(), {"--worker-timeout", fmt::format("{}", a.worker_timeout_s)});
   if (a.minutes > 0) largs.insert(largs.end(), {"--minutes", fmt::format("{}", a.minutes)});
   const auto t0 = Clock::now();
   if (a.max_restarts < 0) throw UsageError("--max-restarts must be >= 0");
+  if (!a.worker_netns.empty() && a.worker_netns.find("{}") == std::string::npos) {
+    throw UsageError("--worker-netns needs a {} where the worker id goes (e.g. host-{})");
+  }
+  const std::string ip_exe = a.worker_netns.empty() ? std::string() : find_system_exe("ip");
+  if (!a.worker_netns.empty() && ip_exe.empty()) throw Error("--worker-netns: no `ip` (iproute2) on this machine");
   Supervised learner_sv("learner", largs, run_dir / "learner.log", a.max_restarts);
   Subprocess& learner0 = learner_sv.proc();
   std::vector<std::unique_ptr<Supervised>> workers;
@@ -146,6 +154,9 @@ void run_fleet(const FleetArgs& a) {
     const int mine = shares[static_cast<std::size_t>(i - 1)];
     std::vector<std::string> wargs = {worker_exe, "--id", std::to_string(i), "--envs", std::to_string(mine)};
     wargs.insert(wargs.end(), common.begin(), common.end());
+    if (!a.worker_netns.empty()) {  // `ip netns exec` execs the worker: the pid stays the worker's
+      wargs.insert(wargs.begin(), {ip_exe, "netns", "exec", fmt::format(fmt::runtime(a.worker_netns), i)});
+    }
     workers.push_back(std::make_unique<Supervised>(fmt::format("worker {}", i), wargs,
                                                    run_dir / fmt::format("worker-{}.log", i), a.max_restarts));
   }
@@ -248,6 +259,10 @@ void add_fleet_command(CLI::App& app) {
   up->add_option("--max-restarts", args->max_restarts,
                  "Restart budget per process (workers always, the learner with --restart-learner; backoff 1-30 s)")
       ->capture_default_str();
+  up->add_option("--worker-timeout", args->worker_timeout_s,
+                 "Seconds without a heartbeat before the learner declares a worker lost (default: the learner's)");
+  up->add_option("--worker-netns", args->worker_netns,
+                 "Run worker i in network namespace PATTERN with {} replaced by i (`ip netns exec`; needs root)");
   up->callback([args] { run_fleet(*args); });
 }
 

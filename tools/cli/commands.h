@@ -57,6 +57,8 @@ void run_serve_bench(const std::string& preset, const std::string& checkpoint, c
 // Path of a casrl executable built beside this one (casrl-learner, casrl-worker): the same folder, then the
 // build tree's process folders. Throws Error naming the places looked in.
 std::string find_sibling_exe(const std::string& name);
+// Path of a system tool (ip, fast-discovery-server) on the PATH or in /usr/sbin, /sbin; empty when absent.
+std::string find_system_exe(const std::string& name);
 
 // "2,3,4" -> {2, 3, 4}; UsageError naming `what` for an empty list or an item that is not a non-negative integer.
 std::vector<int> parse_int_list(const std::string& s, const char* what);
