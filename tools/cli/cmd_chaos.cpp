@@ -265,8 +265,12 @@ void run_chaos(const ChaosArgs& a) {
     const int pid = last_started_pid(log, fmt::format("worker {}", w));
     // The worker's session, from its heartbeat (the observer's newest view of that pid).
     std::uint64_t sess = 0;
+    bool heard = false;  // its heartbeat is fresh: a live process (not one SIGKILLed and not yet restarted)
     for (const auto& [id, wv] : s.workers) {
-      if (wv.status.pid() == pid) sess = wv.status.worker_session();
+      if (wv.status.pid() == pid) {
+        sess = wv.status.worker_session();
+        heard = !wv.lost;
+      }
     }
     if (fault == Fault::kKillWorker) {
       if (pid > 0 && !held(pid) && ::kill(pid, SIGKILL) == 0) {
@@ -278,14 +282,14 @@ void run_chaos(const ChaosArgs& a) {
       if (pid > 0 && !held(pid) && ::kill(pid, SIGSTOP) == 0) {
         ++worker_stops;
         const int hold_ms = 500 + static_cast<int>(rng() % 5000);
-        if (sess != 0) held_sessions[sess] = HeldSession{w, pid, false, hold_ms / 1000.0};
+        if (sess != 0 && heard) held_sessions[sess] = HeldSession{w, pid, false, hold_ms / 1000.0};
         stopped[pid] = Clock::now() + std::chrono::milliseconds(hold_ms);
         spdlog::info("chaos: SIGSTOP worker {} (pid {}) for {:.1f} s", w, pid, hold_ms / 1000.0);
       }
     } else if (fault == Fault::kCut) {
       const int hold_ms = first_fault ? static_cast<int>(1000 * (a.worker_timeout_s + 1.5))
                                       : 500 + static_cast<int>(rng() % 5000);
-      if (pid > 0 && sess != 0 && !held(pid)) {
+      if (pid > 0 && sess != 0 && heard && !held(pid) && ::kill(pid, 0) == 0) {
         first_fault = false;
         hosts->set_worker_link(w, false);
         ++link_cuts;
