@@ -176,6 +176,7 @@ void run_chaos(const ChaosArgs& a) {
     bool cut = false;            // a link cut (else a SIGSTOP)
     double hold_s = 0;
     bool declared_lost = false, reregistered = false, killed_later = false, learner_killed = false;
+    Clock::time_point until{};  // end of the hold
   };
   std::map<std::uint64_t, HeldSession> held_sessions;  // worker session at its SIGSTOP / cut
   struct LostCounters {
@@ -282,8 +283,11 @@ void run_chaos(const ChaosArgs& a) {
       if (pid > 0 && !held(pid) && ::kill(pid, SIGSTOP) == 0) {
         ++worker_stops;
         const int hold_ms = 500 + static_cast<int>(rng() % 5000);
-        if (sess != 0 && heard) held_sessions[sess] = HeldSession{w, pid, false, hold_ms / 1000.0};
         stopped[pid] = Clock::now() + std::chrono::milliseconds(hold_ms);
+        if (sess != 0 && heard) {
+          held_sessions[sess] =
+              HeldSession{.worker = w, .pid = pid, .cut = false, .hold_s = hold_ms / 1000.0, .until = stopped[pid]};
+        }
         spdlog::info("chaos: SIGSTOP worker {} (pid {}) for {:.1f} s", w, pid, hold_ms / 1000.0);
       }
     } else if (fault == Fault::kCut) {
@@ -293,8 +297,9 @@ void run_chaos(const ChaosArgs& a) {
         first_fault = false;
         hosts->set_worker_link(w, false);
         ++link_cuts;
-        held_sessions[sess] = HeldSession{w, pid, true, hold_ms / 1000.0};
         cut[w] = Clock::now() + std::chrono::milliseconds(hold_ms);
+        held_sessions[sess] =
+            HeldSession{.worker = w, .pid = pid, .cut = true, .hold_s = hold_ms / 1000.0, .until = cut[w]};
         cut_pid[w] = pid;
         spdlog::info("chaos: link of worker {} (pid {}, session {:016x}) down for {:.1f} s", w, pid, sess,
                      hold_ms / 1000.0);
@@ -307,8 +312,13 @@ void run_chaos(const ChaosArgs& a) {
       if (settled && lpid > 0 && ::kill(lpid, SIGKILL) == 0) {
         session_at_kill = session;
         ++learner_kills;
-        // A held session's fate now belongs to a learner that is gone: the next one never saw it.
-        for (auto& [hs, rec] : held_sessions) rec.learner_killed |= !rec.reregistered;
+        // A session held now (or until 2 s ago: the loss may not have reached this observer yet), or declared lost
+        // and not yet re-registered, had its fate in a learner that is gone: the next one never saw it (it neither
+        // closes it nor tells the worker to re-register).
+        for (auto& [hs, rec] : held_sessions) {
+          rec.learner_killed |= Clock::now() < rec.until + std::chrono::seconds(2) ||
+                                (rec.declared_lost && !rec.reregistered);
+        }
         // Wait for the kill to take effect (the supervisor reaps it), then the checkpoint left behind must load.
         transport::wait_until([&] { return ::kill(lpid, 0) != 0; }, 10);
         try {
