@@ -56,11 +56,18 @@ endfunction()
 # `cmake --preset tsan` after installing the prefix (the rpath is set when the executables are linked).
 set(CASRL_TSAN_FASTDDS "" CACHE PATH "Prefix of a ThreadSanitizer-instrumented Fast DDS (deploy/tsan-fastdds.sh)")
 if(CASRL_TSAN_FASTDDS)
+  # The suppressions the test preset hands to TSan (TSAN_OPTIONS=suppressions=build/tsan/tsan.supp).
+  file(READ "${PROJECT_SOURCE_DIR}/tests/tsan.supp" _casrl_supp)
   if(EXISTS "${CASRL_TSAN_FASTDDS}/.casrl-tsan-done" AND EXISTS "${CASRL_TSAN_FASTDDS}/lib/libfastrtps.so.2.9")
     list(APPEND CMAKE_BUILD_RPATH "${CASRL_TSAN_FASTDDS}/lib")
     message(STATUS "casrl: executables load the TSan-instrumented Fast DDS in ${CASRL_TSAN_FASTDDS}/lib")
   else()
     message(WARNING "casrl: no instrumented Fast DDS in ${CASRL_TSAN_FASTDDS} (run deploy/tsan-fastdds.sh, then "
                     "re-run cmake); linking Debian's libfastrtps, whose internal hand-overs TSan reports as races")
+    file(READ "${PROJECT_SOURCE_DIR}/tests/tsan-debian-fastdds.supp" _casrl_supp_debian)
+    string(APPEND _casrl_supp "${_casrl_supp_debian}")
   endif()
+  file(WRITE "${CMAKE_BINARY_DIR}/tsan.supp" "${_casrl_supp}")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/tests/tsan.supp"
+               "${PROJECT_SOURCE_DIR}/tests/tsan-debian-fastdds.supp")
 endif()
