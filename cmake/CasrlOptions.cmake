@@ -68,6 +68,11 @@ if(CASRL_TSAN_FASTDDS)
     string(APPEND _casrl_supp "${_casrl_supp_debian}")
   endif()
   file(WRITE "${CMAKE_BINARY_DIR}/tsan.supp" "${_casrl_supp}")
+  # Preloaded by the test preset: makes the timed locks of libstdc++ (pthread_mutex_clocklock) visible to GCC 12's TSan.
+  add_library(casrl_tsan_clocklock SHARED "${PROJECT_SOURCE_DIR}/tests/tsan/clocklock_shim.cpp")
+  # Not instrumented: it is also preloaded into the shells, discovery servers and tools the tests start.
+  target_compile_options(casrl_tsan_clocklock PRIVATE -fno-sanitize=thread)
+  set_target_properties(casrl_tsan_clocklock PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}")
   set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/tests/tsan.supp"
                "${PROJECT_SOURCE_DIR}/tests/tsan-debian-fastdds.supp")
 endif()
