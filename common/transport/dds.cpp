@@ -7,6 +7,7 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
@@ -340,15 +341,44 @@ std::uint64_t Participant::handshakes_stuck() const { return impl_->stuck.load()
 std::uint64_t Participant::recoveries() const { return impl_->recoveries.load(); }
 
 // ---------------------------------------------------------------------------------------------------------------
+// Matched counts come from the entities' matched callbacks, kept per entity under a leaf mutex (nothing else is
+// locked under it), not from get_publication/subscription_matched_status: Fast DDS 2.9 updates that status on its
+// discovery thread without the entity mutex the getter reads it under (a data race ThreadSanitizer reports when a
+// remote participant's lease expires); the callback runs on that same thread, right after the update.
+class MatchedCounts {
+ public:
+  void set(const void* entity, int n) {
+    std::lock_guard<std::mutex> lock(mu_);
+    counts_[entity] = n;
+  }
+  int get(const void* entity) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    const auto it = counts_.find(entity);
+    return it == counts_.end() ? 0 : it->second;
+  }
+  void forget(const void* entity) {
+    std::lock_guard<std::mutex> lock(mu_);
+    counts_.erase(entity);
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::map<const void*, int> counts_;  // a participant re-created by the watchdog briefly has two entities
+};
+
 template <class T>
-struct Writer<T>::Impl : public Endpoint {
+struct Writer<T>::Impl : public fdds::DataWriterListener, public Endpoint {
   Participant::Impl* p = nullptr;
   Topic topic{};
   fdds::DataWriter* writer = nullptr;
+  MatchedCounts matched;
 
+  void on_publication_matched(fdds::DataWriter* w, const fdds::PublicationMatchedStatus& st) override {
+    matched.set(w, st.current_count);
+  }
   void* open() override {
     fdds::Topic* t = p->template topic_of<typename WireType<T>::PubSub>(info(topic).name);
-    fdds::DataWriter* w = p->publisher->create_datawriter_with_profile(t, info(topic).writer_profile);
+    fdds::DataWriter* w = p->publisher->create_datawriter_with_profile(t, info(topic).writer_profile, this);
     if (w == nullptr) {
       throw Error(std::string("cannot create a DataWriter for ") + topic_name(topic) + " with profile " +
                   info(topic).writer_profile + (p->sec ? " (not granted by this identity's DDS-Security permissions?)" : ""));
@@ -357,7 +387,11 @@ struct Writer<T>::Impl : public Endpoint {
   }
   void* install(void* fresh) override { return std::exchange(writer, static_cast<fdds::DataWriter*>(fresh)); }
   void close(void* e, fdds::Publisher* pub, fdds::Subscriber*) override {
-    if (e != nullptr) pub->delete_datawriter(static_cast<fdds::DataWriter*>(e));
+    if (e == nullptr) return;
+    auto* w = static_cast<fdds::DataWriter*>(e);
+    w->set_listener(nullptr);
+    pub->delete_datawriter(w);
+    matched.forget(w);
   }
 };
 
@@ -388,9 +422,7 @@ bool Writer<T>::write(T& sample) {
 template <class T>
 int Writer<T>::matched() const {
   std::shared_lock<std::shared_mutex> use(impl_->p->use_mu);
-  fdds::PublicationMatchedStatus st;
-  impl_->writer->get_publication_matched_status(st);
-  return st.current_count;
+  return impl_->matched.get(impl_->writer);
 }
 
 template <class T>
@@ -409,6 +441,11 @@ struct Reader<T>::Impl : public fdds::DataReaderListener, public Endpoint {
   Callback cb;
   std::mutex take_mu;  // one callback at a time (two readers exist for a moment during a recovery)
   T sample;  // reused: large sequences keep their capacity between samples
+  MatchedCounts matched;
+
+  void on_subscription_matched(fdds::DataReader* r, const fdds::SubscriptionMatchedStatus& st) override {
+    matched.set(r, st.current_count);
+  }
 
   void on_data_available(fdds::DataReader* r) override {
     std::lock_guard<std::mutex> lock(take_mu);
@@ -437,6 +474,7 @@ struct Reader<T>::Impl : public fdds::DataReaderListener, public Endpoint {
     auto* r = static_cast<fdds::DataReader*>(e);
     r->set_listener(nullptr);
     sub->delete_datareader(r);
+    matched.forget(r);
   }
 };
 
@@ -468,9 +506,7 @@ Reader<T>::~Reader() {
 template <class T>
 int Reader<T>::matched() const {
   std::shared_lock<std::shared_mutex> use(impl_->p->use_mu);
-  fdds::SubscriptionMatchedStatus st;
-  impl_->reader->get_subscription_matched_status(st);
-  return st.current_count;
+  return impl_->matched.get(impl_->reader);
 }
 
 template class Writer<wire::TrajectoryBatch>;
