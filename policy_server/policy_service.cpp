@@ -424,9 +424,12 @@ PolicyServer::~PolicyServer() {
   m.done.store(true);
   m.q_cv.notify_all();
   if (m.batch_thread.joinable()) m.batch_thread.join();  // answers what is queued first
+  // The stats thread reads the service (its matched clients), also in its last round after `done`: it ends before
+  // the service goes (it was joined after the reset, a use of a destroyed service that TSan found and that crashed
+  // the server on exit, SIGSEGV, when the last round came late).
+  if (m.stats_thread.joinable()) m.stats_thread.join();
   m.service.reset();
   if (m.source_thread.joinable()) m.source_thread.join();
-  if (m.stats_thread.joinable()) m.stats_thread.join();
   m.follow.reset();
   m.stats_writer.reset();
   m.participant.reset();
