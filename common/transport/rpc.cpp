@@ -11,6 +11,7 @@
 #include <fastdds/rtps/common/WriteParams.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstring>
@@ -250,10 +251,18 @@ int ServiceServer<Req, Rep>::matched_clients() const {
 
 // -----------------------------------------------------------------------------------------------------------------
 template <class Req, class Rep>
-struct ServiceClient<Req, Rep>::Impl : public fdds::DataReaderListener {
+struct ServiceClient<Req, Rep>::Impl : public fdds::DataReaderListener, public fdds::DataWriterListener {
   Participant::Impl* p = nullptr;
   fdds::DataReader* reader = nullptr;
   fdds::DataWriter* writer = nullptr;
+  // Matched counts from the matched callbacks, not get_*_matched_status (racy in Fast DDS 2.9; see dds.cpp).
+  std::atomic<int> writer_matched{0}, reader_matched{0};
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) override {
+    writer_matched.store(st.current_count);
+  }
+  void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& st) override {
+    reader_matched.store(st.current_count);
+  }
   rtps::GUID_t reader_guid, writer_guid;
   Rep sample;
   std::mutex mu;
@@ -302,7 +311,7 @@ ServiceClient<Req, Rep>::ServiceClient(Participant& p, Service s) : impl_(std::m
   fdds::Topic* rr = impl_->p->template topic_of<typename PubSubOf<Rep>::type>(reply_topic(s));
   impl_->reader = impl_->p->subscriber->create_datareader_with_profile(rr, kReaderProfile, impl_.get());
   if (impl_->reader == nullptr) throw Error("cannot create a DataReader for " + reply_topic(s) + refusal_hint(*impl_->p));
-  impl_->writer = impl_->p->publisher->create_datawriter_with_profile(rq, kWriterProfile);
+  impl_->writer = impl_->p->publisher->create_datawriter_with_profile(rq, kWriterProfile, impl_.get());
   if (impl_->writer == nullptr) {
     // The destructor will not run: release the reader (its listener is impl_) before unwinding.
     impl_->reader->set_listener(nullptr);
@@ -319,16 +328,15 @@ ServiceClient<Req, Rep>::~ServiceClient() {
     impl_->reader->set_listener(nullptr);
     impl_->p->subscriber->delete_datareader(impl_->reader);
   }
-  if (impl_->writer != nullptr) impl_->p->publisher->delete_datawriter(impl_->writer);
+  if (impl_->writer != nullptr) {
+    impl_->writer->set_listener(nullptr);
+    impl_->p->publisher->delete_datawriter(impl_->writer);
+  }
 }
 
 template <class Req, class Rep>
 bool ServiceClient<Req, Rep>::server_matched() const {
-  fdds::PublicationMatchedStatus ps;
-  impl_->writer->get_publication_matched_status(ps);
-  fdds::SubscriptionMatchedStatus ss;
-  impl_->reader->get_subscription_matched_status(ss);
-  return ps.current_count > 0 && ss.current_count > 0;
+  return impl_->writer_matched.load() > 0 && impl_->reader_matched.load() > 0;
 }
 
 template <class Req, class Rep>
@@ -369,9 +377,13 @@ std::uint64_t ServiceClient<Req, Rep>::foreign_replies() const {
 
 // -----------------------------------------------------------------------------------------------------------------
 template <class T>
-struct NamedWriter<T>::Impl {
+struct NamedWriter<T>::Impl : public fdds::DataWriterListener {
   Participant::Impl* p = nullptr;
   fdds::DataWriter* writer = nullptr;
+  std::atomic<int> matched{0};  // from the callback, not get_publication_matched_status (see ServiceClient)
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) override {
+    matched.store(st.current_count);
+  }
 };
 
 template <class T>
@@ -379,13 +391,16 @@ NamedWriter<T>::NamedWriter(Participant& p, const std::string& topic) : impl_(st
   impl_->p = &p.impl();
   impl_->p->has_raw_endpoints = true;  // raw entities: no watchdog re-creation (dds_impl.h)
   fdds::Topic* t = impl_->p->template topic_of<typename PubSubOf<T>::type>(topic);
-  impl_->writer = impl_->p->publisher->create_datawriter_with_profile(t, kWriterProfile);
+  impl_->writer = impl_->p->publisher->create_datawriter_with_profile(t, kWriterProfile, impl_.get());
   if (impl_->writer == nullptr) throw Error("cannot create a DataWriter for " + topic + refusal_hint(*impl_->p));
 }
 
 template <class T>
 NamedWriter<T>::~NamedWriter() {
-  if (impl_->writer != nullptr) impl_->p->publisher->delete_datawriter(impl_->writer);
+  if (impl_->writer != nullptr) {
+    impl_->writer->set_listener(nullptr);
+    impl_->p->publisher->delete_datawriter(impl_->writer);
+  }
 }
 
 template <class T>
@@ -395,9 +410,7 @@ bool NamedWriter<T>::write(T& sample) {
 
 template <class T>
 int NamedWriter<T>::matched() const {
-  fdds::PublicationMatchedStatus st;
-  impl_->writer->get_publication_matched_status(st);
-  return st.current_count;
+  return impl_->matched.load();
 }
 
 template <class T>
@@ -406,6 +419,10 @@ struct NamedReader<T>::Impl : public fdds::DataReaderListener {
   fdds::DataReader* reader = nullptr;
   Callback cb;
   T sample;
+  std::atomic<int> matched{0};  // from the callback, not get_subscription_matched_status (see ServiceClient)
+  void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& st) override {
+    matched.store(st.current_count);
+  }
   void on_data_available(fdds::DataReader* r) override {
     fdds::SampleInfo si;
     while (r->take_next_sample(&sample, &si) == ReturnCode_t::RETCODE_OK) {
@@ -439,9 +456,7 @@ NamedReader<T>::~NamedReader() {
 
 template <class T>
 int NamedReader<T>::matched() const {
-  fdds::SubscriptionMatchedStatus st;
-  impl_->reader->get_subscription_matched_status(st);
-  return st.current_count;
+  return impl_->matched.load();
 }
 
 template class NamedWriter<nav_msgs::msg::dds_::Odometry_>;
