@@ -399,6 +399,11 @@ PolicyServer::PolicyServer(const ServerOptions& opt) : impl_(std::make_unique<Im
   m.service = std::make_unique<transport::ServiceServer<ActRequest, ActReply>>(
       *m.participant, transport::Service::kAct,
       [&m](ActRequest& rq, const transport::RequestId& id) { m.on_request(rq, id); });
+  // Logged before the threads start: this thread's first use of spdlog then happens-before theirs (spdlog's lazily
+  // built registry is inside the uninstrumented libspdlog, so TSan could not see the two first uses ordered).
+  spdlog::info("policy server on DDS domain {}{} ({}), service {} / {}; batch window {:.0f} us, max batch {}",
+               opt.domain, m.participant->secured() ? " (DDS-Security)" : "", m.source_label, transport::request_topic(transport::Service::kAct),
+               transport::reply_topic(transport::Service::kAct), 1e6 * opt.batch_window_s, opt.max_batch);
   try {
     m.batch_thread = std::thread([&m] { m.batch_loop(); });
     m.stats_thread = std::thread([&m] { m.stats_loop(); });
@@ -413,9 +418,6 @@ PolicyServer::PolicyServer(const ServerOptions& opt) : impl_(std::make_unique<Im
     }
     throw;
   }
-  spdlog::info("policy server on DDS domain {}{} ({}), service {} / {}; batch window {:.0f} us, max batch {}",
-               opt.domain, m.participant->secured() ? " (DDS-Security)" : "", m.source_label, transport::request_topic(transport::Service::kAct),
-               transport::reply_topic(transport::Service::kAct), 1e6 * opt.batch_window_s, opt.max_batch);
 }
 
 PolicyServer::~PolicyServer() {
