@@ -412,6 +412,11 @@ PolicyServer::PolicyServer(const ServerOptions& opt) : impl_(std::make_unique<Im
   m.service = std::make_unique<transport::ServiceServer<ActRequest, ActReply>>(
       *m.participant, transport::Service::kAct,
       [&m](ActRequest& rq, const transport::RequestId& id) { m.on_request(rq, id); });
+  // Logged before the threads start: this thread's first use of spdlog then happens-before theirs (spdlog's lazily
+  // built registry is inside the uninstrumented libspdlog, so TSan could not see the two first uses ordered).
+  spdlog::info("policy server on DDS domain {}{} ({}), service {} / {}; batch window {:.0f} us, max batch {}",
+               opt.domain, m.participant->secured() ? " (DDS-Security)" : "", m.source_label, transport::request_topic(transport::Service::kAct),
+               transport::reply_topic(transport::Service::kAct), 1e6 * opt.batch_window_s, opt.max_batch);
   try {
     m.batch_thread = std::thread([&m] { m.batch_loop(); });
     m.stats_thread = std::thread([&m] { m.stats_loop(); });
@@ -426,9 +431,6 @@ PolicyServer::PolicyServer(const ServerOptions& opt) : impl_(std::make_unique<Im
     }
     throw;
   }
-  spdlog::info("policy server on DDS domain {}{} ({}), service {} / {}; batch window {:.0f} us, max batch {}",
-               opt.domain, m.participant->secured() ? " (DDS-Security)" : "", m.source_label, transport::request_topic(transport::Service::kAct),
-               transport::reply_topic(transport::Service::kAct), 1e6 * opt.batch_window_s, opt.max_batch);
 }
 
 PolicyServer::~PolicyServer() {
@@ -437,9 +439,12 @@ PolicyServer::~PolicyServer() {
   m.done.store(true);
   m.q_cv.notify_all();
   if (m.batch_thread.joinable()) m.batch_thread.join();  // answers what is queued first
+  // The stats thread reads the service (its matched clients), also in its last round after `done`: it ends before
+  // the service goes (it was joined after the reset, a use of a destroyed service that TSan found and that crashed
+  // the server on exit, SIGSEGV, when the last round came late).
+  if (m.stats_thread.joinable()) m.stats_thread.join();
   m.service.reset();
   if (m.source_thread.joinable()) m.source_thread.join();
-  if (m.stats_thread.joinable()) m.stats_thread.join();
   m.follow.reset();
   m.stats_writer.reset();
   m.participant.reset();
