@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include "core/error.h"
 #include "sim/geometry.h"
@@ -33,13 +34,17 @@ double min_dist_linear(double px, double py, double vx, double vy, double T) {
   return norm2d(px + vx * t, py + vy * t);
 }
 
-void generate_random(const ScenarioConfig& cfg, SplitMix64& rng, int n, std::vector<AgentSpec>& agents) {
+// One placement of all n agents; false when an agent found no place in kMaxAttempts draws. The growth of `side`
+// is cumulative, so a run that starts badly only gets worse (1.01^70,000 overflows to inf): past the limit the
+// caller starts over with fresh draws instead of ending the run (about 1 scenario in 300,000 at 10 agents).
+bool place_random(const ScenarioConfig& cfg, SplitMix64& rng, int n, std::vector<AgentSpec>& agents) {
+  constexpr int kMaxAttempts = 100000;
   double side = n < 5 ? rng.uniform(4.0, 5.0) : rng.uniform(6.0, 8.0);
   for (int i = 0; i < n; ++i) {
     AgentSpec& c = agents[static_cast<std::size_t>(i)];
     const std::vector<AgentSpec> earlier(agents.begin(), agents.begin() + i);
     for (int attempt = 0;; ++attempt) {
-      if (attempt > 100000) throw Error("random scenario: no placement found after 100000 attempts");
+      if (attempt > kMaxAttempts) return false;
       side *= 1.01;  // cumulative across agents, as in the reference
       c.start_x = rng.uniform(-side, side);
       c.start_y = rng.uniform(-side, side);
@@ -60,6 +65,16 @@ void generate_random(const ScenarioConfig& cfg, SplitMix64& rng, int n, std::vec
       if (norm2d(c.start_x - c.goal_x, c.start_y - c.goal_y) > 0.5 * side) break;
     }
   }
+  return true;
+}
+
+void generate_random(const ScenarioConfig& cfg, SplitMix64& rng, int n, std::vector<AgentSpec>& agents) {
+  constexpr int kMaxRestarts = 100;
+  for (int restart = 0; restart < kMaxRestarts; ++restart) {
+    if (place_random(cfg, rng, n, agents)) return;
+  }
+  throw Error("random scenario: no placement of " + std::to_string(n) + " agents found in " +
+              std::to_string(kMaxRestarts) + " fresh starts");
 }
 
 // Places agent `c` at angle-drawn positions on a circle until clear; grows the circle after 10 rejections.

@@ -168,3 +168,28 @@ TEST_CASE("demo formations", "[scenario]") {
   CHECK(p[0].goal_x == p[1].start_x);
   CHECK(p[0].start_y == p[1].start_y);
 }
+
+TEST_CASE("a random scenario whose first placement runs away starts over instead of failing the run", "[scenario]") {
+  // Stream 24678 draws a 10-agent random scenario whose growing placement square never fits one agent: the
+  // generator used to throw "no placement found after 100000 attempts" and end a training run (update 8145 of a
+  // stage-2 run). Now it starts again from fresh draws of the same stream, deterministically.
+  sim::ScenarioConfig cfg;
+  cfg.family = sim::ScenarioFamily::kRandom;
+  cfg.min_agents = 2;
+  cfg.max_agents = 10;
+  casrl::SplitMix64 rng(24678);
+  sim::Scenario sc;
+  REQUIRE_NOTHROW(sc = sim::generate_training_scenario(cfg, rng));
+  REQUIRE(sc.kind == sim::ScenarioKind::kRandom);
+  check_clearance(sc, cfg.clearance_m);
+  for (const auto& a : sc.agents) {
+    REQUIRE(std::isfinite(a.start_x));
+    REQUIRE(std::isfinite(a.start_y));
+    REQUIRE(std::isfinite(a.goal_x));
+    REQUIRE(std::isfinite(a.goal_y));
+  }
+  casrl::SplitMix64 again(24678);
+  const sim::Scenario sc2 = sim::generate_training_scenario(cfg, again);
+  REQUIRE(sc2.agents.size() == sc.agents.size());
+  for (std::size_t i = 0; i < sc.agents.size(); ++i) CHECK(sc2.agents[i].start_x == sc.agents[i].start_x);
+}
