@@ -16,6 +16,22 @@ inline snn::ActorConfig tiny_actor() {
   return a;
 }
 
+// Small but not tiny widths, with a gate bias that lets the z gate fire so both gate paths are exercised (the
+// actor's gradient tests and the fast actor's agreement tests).
+inline snn::ActorConfig small_gated_actor() {
+  snn::ActorConfig c;
+  c.emb = 24;
+  c.heads = 3;
+  c.head_dim = 5;
+  c.mlp_hidden = 20;
+  c.atf = 18;
+  c.host_hidden = 6;
+  c.fc2 = 14;
+  c.T = 4;
+  c.gate_bias = 0.5;
+  return c;
+}
+
 inline snn::CriticConfig tiny_critic() {
   snn::CriticConfig c;
   c.emb = 8;

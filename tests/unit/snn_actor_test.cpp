@@ -9,6 +9,7 @@
 #include "snn/fast_actor.h"
 #include "snn/ppo.h"
 #include "snn_test_util.h"
+#include "../support/tiny_nets.h"
 
 using casrl::SplitMix64;
 using casrl::snn::Actor;
@@ -17,19 +18,7 @@ using casrl::snn::Batch;
 
 namespace {
 
-ActorConfig small_config() {
-  ActorConfig c;
-  c.emb = 24;
-  c.heads = 3;
-  c.head_dim = 5;
-  c.mlp_hidden = 20;
-  c.atf = 18;
-  c.host_hidden = 6;
-  c.fc2 = 14;
-  c.T = 4;
-  c.gate_bias = 0.5;  // lets the z gate fire so both gate paths are exercised
-  return c;
-}
+ActorConfig small_config() { return casrl::testing::small_gated_actor(); }
 
 // Random dL/dlogits.
 std::vector<double> random_dlogits(SplitMix64& rng, int n) {

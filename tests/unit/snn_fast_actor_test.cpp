@@ -9,6 +9,7 @@
 #include "snn/ppo.h"
 #include "snn/spike_product.h"
 #include "snn_test_util.h"
+#include "../support/tiny_nets.h"
 
 using casrl::SplitMix64;
 using casrl::snn::ProductInit;
@@ -43,19 +44,7 @@ std::vector<float> reference(const std::vector<float>& w, const std::vector<floa
   return y;
 }
 
-casrl::snn::ActorConfig small_config() {
-  casrl::snn::ActorConfig c;
-  c.emb = 24;
-  c.heads = 3;
-  c.head_dim = 5;
-  c.mlp_hidden = 20;
-  c.atf = 18;
-  c.host_hidden = 6;
-  c.fc2 = 14;
-  c.T = 4;
-  c.gate_bias = 0.5;  // lets the z gate fire so both gate paths are exercised
-  return c;
-}
+casrl::snn::ActorConfig small_config() { return casrl::testing::small_gated_actor(); }
 
 // Rows [first, first + n) of a batch as a batch of its own.
 casrl::snn::Batch<float> slice(const casrl::snn::Batch<float>& b, int first, int n) {
