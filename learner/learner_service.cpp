@@ -514,7 +514,7 @@ LearnerService::LearnerService(const config::TrainConfig& cfg, const LearnerOpti
                      [this](wire::WorkerStatus& st) { intake_.heartbeat(st); }),
       peer_reader_(participant_, transport::Topic::kLearnerStats,
                    [this](wire::LearnerStats& st) { watch_for_other_learners(st); }),
-      log_(opt.run_dir / "learner_log.csv", config::learner_log_columns(), /*append=*/true) {
+      log_(opt.run_dir / "learner_log.csv", config::learner_log_columns(), /*append=*/true, /*resumed_at=*/s_.update) {
   // The metrics port first: a port in use stops the start before this learner publishes anything.
   metrics_ = metrics::serve_metrics(opt.metrics, [this](metrics::Exposition& e) {
     transport::FleetSnapshot snap;

@@ -127,13 +127,64 @@ void set_aside_if_other_header(const std::filesystem::path& path, const std::vec
   }
 }
 
+// Moves the rows whose "update" cell is after `keep_through` to NAME.superseded.csv (appended, with the header)
+// and rewrites the log atomically without them. The log's header is `columns` (set_aside_if_other_header ran).
+void set_aside_rows_after(const std::filesystem::path& path, const std::vector<std::string>& columns,
+                          std::int64_t keep_through) {
+  const auto col = std::find(columns.begin(), columns.end(), "update");
+  if (col == columns.end()) return;
+  const auto idx = static_cast<std::size_t>(col - columns.begin());
+  std::ifstream in(path);
+  std::string line, kept, later;
+  std::size_t n_later = 0;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (header) {
+      kept += line + '\n';
+      header = false;
+      continue;
+    }
+    std::size_t begin = 0;
+    for (std::size_t k = 0; k < idx && begin != std::string::npos; ++k) {
+      begin = line.find(',', begin);
+      if (begin != std::string::npos) ++begin;
+    }
+    std::int64_t u = 0;
+    bool after = false;
+    if (begin != std::string::npos) {
+      const char* first = line.data() + begin;
+      const char* last = line.data() + line.size();
+      const auto [ptr, err] = std::from_chars(first, last, u);
+      after = err == std::errc() && (ptr == last || *ptr == ',' || *ptr == '\r') && u > keep_through;
+    }
+    (after ? later : kept) += line + '\n';
+    n_later += after ? 1 : 0;
+  }
+  in.close();
+  if (n_later == 0) return;
+  std::filesystem::path aside = path;
+  aside.replace_extension(".superseded" + path.extension().string());
+  std::error_code ec;
+  const bool aside_new = !std::filesystem::exists(aside, ec) || std::filesystem::file_size(aside, ec) == 0;
+  std::FILE* f = std::fopen(aside.c_str(), "a");
+  if (f == nullptr) throw OutputError("cannot write " + aside.string() + ": " + std::strerror(errno));
+  const std::string out = (aside_new ? joined(columns) + '\n' : std::string()) + later;
+  const bool ok = std::fwrite(out.data(), 1, out.size(), f) == out.size();
+  if (std::fclose(f) != 0 || !ok) throw OutputError("cannot write " + aside.string());
+  write_file_atomic(path, kept);  // the rows are safe in `aside` before they leave the log
+  spdlog::warn("{}: {} rows after update {} (redone by this resumed run) moved to {}", path.string(), n_later,
+               keep_through, aside.string());
+}
+
 }  // namespace
 
-CsvLog::CsvLog(std::filesystem::path path, std::vector<std::string> columns, bool append)
+CsvLog::CsvLog(std::filesystem::path path, std::vector<std::string> columns, bool append,
+               std::optional<std::int64_t> resumed_at)
     : path_(std::move(path)), columns_(std::move(columns)) {
   std::error_code ec;
   if (append && std::filesystem::is_regular_file(path_, ec) && std::filesystem::file_size(path_, ec) > 0) {
     set_aside_if_other_header(path_, columns_);
+    if (resumed_at && std::filesystem::exists(path_, ec)) set_aside_rows_after(path_, columns_, *resumed_at);
   }
   const bool fresh = !append || !std::filesystem::exists(path_, ec) || std::filesystem::file_size(path_, ec) == 0;
   file_ = std::fopen(path_.c_str(), fresh ? "w" : "a");

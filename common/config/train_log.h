@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <cstdint>
+#include <optional>
 #include <vector>
 
 namespace casrl::config {
@@ -35,9 +37,13 @@ class CsvRow {
 // build) is kept, renamed to NAME.N.csv, and a new file started. Every row is
 // flushed. OutputError naming the file when it cannot be opened, a write fails (full disk, /dev/full) or a row
 // does not have one cell per column.
+// `resumed_at`: the update of the checkpoint a resumed run starts from. Rows of later updates (logged after that
+// checkpoint, then lost with the process, and about to be redone) are moved to NAME.superseded.csv, so that the
+// log holds each update once and nothing that was written is thrown away.
 class CsvLog {
  public:
-  CsvLog(std::filesystem::path path, std::vector<std::string> columns, bool append);
+  CsvLog(std::filesystem::path path, std::vector<std::string> columns, bool append,
+         std::optional<std::int64_t> resumed_at = std::nullopt);
   ~CsvLog();
   CsvLog(const CsvLog&) = delete;
   CsvLog& operator=(const CsvLog&) = delete;

@@ -180,6 +180,7 @@ TrainSummary Trainer::run() {
   checkpointer.remove_partial_writes();
   // Opened at the first row: its spike_<layer> columns come from the first update's statistics.
   std::unique_ptr<config::CsvLog> log;
+  const std::int64_t resumed_at = m.s.update;  // rows of later updates in the log are about to be redone
 
   const std::int64_t target = m.cfg.updates() > 0 ? m.cfg.updates() : std::numeric_limits<std::int64_t>::max();
   const auto t0 = Clock::now();
@@ -236,7 +237,8 @@ TrainSummary Trainer::run() {
     if (!log) {
       std::vector<std::string> cols = config::train_log_columns();
       for (const auto& sp : us.spikes) cols.push_back("spike_" + sp.layer);
-      log = std::make_unique<config::CsvLog>(log_path, std::move(cols), m.opt.resume);
+      log = std::make_unique<config::CsvLog>(log_path, std::move(cols), m.opt.resume,
+                                             m.opt.resume ? std::optional<std::int64_t>(resumed_at) : std::nullopt);
     }
     config::CsvRow row = log->new_row();
     row.set("update", fmt::format("{}", m.s.update))

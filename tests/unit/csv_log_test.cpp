@@ -106,3 +106,34 @@ TEST_CASE("a CSV log on a full disk reports an OutputError naming the file", "[c
                       Catch::Contains("cannot write " + link.string()) && Catch::Contains("No space left"));
   fs::remove(link);
 }
+
+TEST_CASE("a resumed log moves the rows after its checkpoint's update aside instead of repeating them", "[csv]") {
+  // A run logged updates 1-5, checkpointed at 3 and died: the resumed run redoes 4 and 5.
+  const fs::path p = tmp("resumed.csv");
+  const fs::path aside = fs::path(p).replace_extension(".superseded.csv");
+  fs::remove(aside);
+  {
+    casrl::config::CsvLog log(p, {"update", "loss"}, false);
+    for (int u = 1; u <= 5; ++u) log.row({std::to_string(u), "0." + std::to_string(u)});
+  }
+  {
+    casrl::config::CsvLog log(p, {"update", "loss"}, true, 3);
+    log.row({"4", "0.44"});
+  }
+  CHECK(slurp(p) == "update,loss\n1,0.1\n2,0.2\n3,0.3\n4,0.44\n");
+  CHECK(slurp(aside) == "update,loss\n4,0.4\n5,0.5\n");
+  {
+    // A second resume from the same checkpoint adds to the same side file under one header; nothing is lost.
+    casrl::config::CsvLog log(p, {"update", "loss"}, true, 3);
+  }
+  CHECK(slurp(p) == "update,loss\n1,0.1\n2,0.2\n3,0.3\n");
+  CHECK(slurp(aside) == "update,loss\n4,0.4\n5,0.5\n4,0.44\n");
+  {
+    // Without a checkpoint update (or with every row at or before it) the log is left as it is.
+    casrl::config::CsvLog log(p, {"update", "loss"}, true, 3);
+    casrl::config::CsvLog log2(p, {"update", "loss"}, true);
+  }
+  CHECK(slurp(p) == "update,loss\n1,0.1\n2,0.2\n3,0.3\n");
+  fs::remove(p);
+  fs::remove(aside);
+}
