@@ -30,6 +30,7 @@
 #include "metrics/metrics_server.h"
 #include "rl/checkpoint_catalogue.h"
 #include "rl/learner_core.h"
+#include "rl/log_columns.h"
 #include "rl/session.h"
 #include "rl/trainer.h"
 #include "sim/action.h"
@@ -648,9 +649,6 @@ void LearnerService::log_update(const rl::UpdateStats& us, double update_s, doub
   const double sps = board_.samples_per_s();
   const Drops& d = in.drops;
   const rl::EpisodeStats& es = p.episodes;
-  // Rates of an update without finished episodes are missing (empty), not 0.
-  auto rate = [&es](double v) { return es.agent_episodes > 0 ? fmt::format("{:.4f}", v) : std::string(); };
-  auto opt = [](double v, const char* f) { return std::isnan(v) ? std::string() : fmt::format(fmt::runtime(f), v); };
   try {
     config::CsvRow row = log_.new_row();
     row.set("update", fmt::format("{}", s_.update))
@@ -669,18 +667,10 @@ void LearnerService::log_update(const rl::UpdateStats& us, double update_s, doub
         .set("dropped_unknown_version", fmt::format("{}", d.unknown_version))
         .set("dropped_stale", fmt::format("{}", d.stale))
         .set("dropped_overflow", fmt::format("{}", d.overflow))
-        .set("live_workers", fmt::format("{}", in.live))
-        .set("policy_loss", fmt::format("{:.6g}", us.policy_loss))
-        .set("value_loss", fmt::format("{:.6g}", us.value_loss))
-        .set("entropy", fmt::format("{:.6g}", us.entropy))
-        .set("approx_kl", fmt::format("{:.6g}", us.approx_kl))
-        .set("episodes", fmt::format("{}", es.agent_episodes))
-        .set("goal_rate", rate(es.goal_rate()))
-        .set("collision_rate", rate(es.collision_rate()))
-        .set("timeout_rate", rate(es.timeout_rate()))
-        .set("mean_reward", es.agent_episodes > 0 ? fmt::format("{:.5f}", es.mean_reward()) : std::string())
-        .set("eval_goal_rate", opt(p.eval_goal_rate, "{:.4f}"))
-        .set("eval_reward", opt(p.eval_reward, "{:.5f}"));
+        .set("live_workers", fmt::format("{}", in.live));
+    rl::set_loss_columns(row, us);
+    rl::set_episode_columns(row, es);
+    rl::set_eval_columns(row, p.eval_goal_rate, p.eval_reward);
     log_.row(row);
   } catch (const OutputError& e) {
     // The log cannot be written (full disk?): keep the training reached, then report the error (exit 4).

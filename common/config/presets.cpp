@@ -113,7 +113,8 @@ TrainConfig cpu_preset() {
   c.set_preset("cpu");
   set_actor(c, 64, 4, 16, 64, 64, 16, 64, 3);
   set_critic(c, 64, 4, 16, 64, 64, 32);
-  // The run behind models/casrl-cpu.ckpt (docs/results.md): stage 1 (2-4 agents) for the first 5000 updates.
+  // The run behind models/casrl-cpu-stage1.ckpt (docs/results.md): stage 1 (2-4 agents) for the first 5000 updates.
+  // models/casrl-cpu.ckpt continued it into stage 2 with --set ppo.lr=0:3e-4,3000:1e-4,7380:2e-5 from update 7380.
   set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}});
   set_curriculum(c, {{0, 4}, {5000, 10}});
   c.set_updates(10000);

@@ -11,6 +11,7 @@
 #include "config/checkpoint.h"
 #include "config/config.h"
 #include "config/train_log.h"
+#include "rl/log_columns.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/progress.h"
@@ -244,24 +245,16 @@ TrainSummary Trainer::run() {
     row.set("update", fmt::format("{}", m.s.update))
         .set("samples", fmt::format("{}", m.s.stats.samples()))
         .set("samples_per_s", fmt::format("{:.1f}", sps))
-        .set("episodes", fmt::format("{}", es.agent_episodes))
-        .set("goal_rate", fmt::format("{:.4f}", es.goal_rate()))
-        .set("collision_rate", fmt::format("{:.4f}", es.collision_rate()))
-        .set("timeout_rate", fmt::format("{:.4f}", es.timeout_rate()))
-        .set("mean_reward", fmt::format("{:.5f}", es.mean_reward()))
-        .set("policy_loss", fmt::format("{:.6g}", us.policy_loss))
-        .set("value_loss", fmt::format("{:.6g}", us.value_loss))
-        .set("entropy", fmt::format("{:.6g}", us.entropy))
-        .set("approx_kl", fmt::format("{:.6g}", us.approx_kl))
         .set("clip_frac", fmt::format("{:.4f}", us.clip_frac))
         .set("grad_norm", fmt::format("{:.6g}", us.grad_norm))
         .set("lr", fmt::format("{:.3g}", lr))
         .set("omega_g", fmt::format("{:.3g}", omega_g))
         .set("max_agents", fmt::format("{}", max_agents))
         .set("collect_s", fmt::format("{:.4f}", collect_s))
-        .set("update_s", fmt::format("{:.4f}", update_s))
-        .set("eval_goal_rate", fmt::format("{:.4f}", eval_goal))
-        .set("eval_reward", fmt::format("{:.5f}", eval_reward));
+        .set("update_s", fmt::format("{:.4f}", update_s));
+    set_episode_columns(row, es);
+    set_loss_columns(row, us);
+    set_eval_columns(row, eval_goal, eval_reward);
     for (const auto& sp : us.spikes) row.set("spike_" + sp.layer, fmt::format("{:.4f}", sp.rate()));
     log->row(row);
     if (m.opt.progress) {
