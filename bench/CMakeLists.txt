@@ -6,5 +6,5 @@ target_compile_definitions(orca_bench PRIVATE CASRL_SHARED_DIR="${CASRL_SHARED_D
 casrl_warnings(orca_bench)
 
 add_executable(snn_bench snn_bench.cpp)
-target_link_libraries(snn_bench PRIVATE casrl::snn benchmark::benchmark)
+target_link_libraries(snn_bench PRIVATE casrl::snn casrl::rl benchmark::benchmark)
 casrl_warnings(snn_bench)

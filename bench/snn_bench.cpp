@@ -6,9 +6,11 @@
 
 #include "core/memory.h"
 #include "core/rng.h"
+#include "rl/learner.h"
 #include "snn/actor.h"
 #include "snn/critic.h"
 #include "snn/fast_actor.h"
+#include "snn/blocks/spike_linear.h"
 #include "snn/ppo.h"
 
 namespace {
@@ -79,6 +81,36 @@ BENCHMARK(BM_DecisionTrainingForward)
     ->Args({1, 9, 10})
     ->Unit(benchmark::kMicrosecond);
 
+// One training Linear on binary spikes, forward y = W x + b and weight gradient gy x^T, sparse kernels against
+// Eigen's GEMM: args = width (in = out), active inputs per mille, 1 = sparse kernels / 0 = GEMM. 10,240 columns
+// (1,024 samples of ~3.3 positions at T = 3).
+void BM_SpikeLinear(benchmark::State& state) {
+  namespace bl = casrl::snn::blocks;
+  const int width = static_cast<int>(state.range(0));
+  const double density = static_cast<double>(state.range(1)) / 1000.0;
+  const bool sparse = state.range(2) != 0;
+  const int cols = 10240;
+  ParamSet<float> ps;
+  const bl::Lin lin = bl::add_linear(ps, "l", width, width);
+  casrl::SplitMix64 rng(3);
+  ps.init_default(rng);
+  bl::Mat<float> x(width, cols), y, gy(width, cols);
+  for (Eigen::Index k = 0; k < x.size(); ++k) x(k) = rng.uniform(0.0, 1.0) < density ? 1.0F : 0.0F;
+  for (Eigen::Index k = 0; k < gy.size(); ++k) gy(k) = static_cast<float>(rng.uniform(-1.0, 1.0));
+  bl::SpikeOperand<float> op;
+  bl::SpikeLinearScratch scratch;
+  for (auto _ : state) {
+    op.set(x, true, sparse ? 1.0 : 0.0);
+    bl::spike_linear(ps, lin, op, y, false, scratch);
+    bl::spike_linear_grad(ps, lin, op, gy, scratch);
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+BENCHMARK(BM_SpikeLinear)
+    ->ArgNames({"width", "permille", "sparse"})
+    ->ArgsProduct({{64, 512}, {100, 300, 500, 700}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
+
 // One PPO step on 1,024 samples with 1..9 other agents: actor + critic forward and backward, objective, clip, Adam.
 void BM_PpoStep(benchmark::State& state) {
   const std::string preset = preset_name(state.range(0));
@@ -124,6 +156,49 @@ void BM_PpoStep(benchmark::State& state) {
   for (const auto& l : actor.spike_counts()) state.counters["rate_" + l.layer] = l.rate();
 }
 BENCHMARK(BM_PpoStep)->ArgNames({"paper0_cpu1"})->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The same PPO step through the learner (rl::Learner: batch building from the replay memory, the batch split by
+// cost across `threads` network replicas, gradients summed): one epoch over 1,024 transitions with 1..9 others.
+// args = preset, threads. Compare with BM_PpoStep's one-thread row (issue 9: 2 threads >= 3x 55860cc's row).
+void BM_LearnerPpoStep(benchmark::State& state) {
+  const std::string preset = preset_name(state.range(0));
+  const int threads = static_cast<int>(state.range(1));
+  const auto acfg = actor_preset(preset);
+  const auto ccfg = critic_preset(preset);
+  auto actor = make_actor<float>("spikegtr_atf", acfg);
+  auto critic = make_critic<float>("gtr_mean", ccfg);
+  casrl::SplitMix64 rng(2);
+  actor->params().init_default(rng);
+  critic->params().init_default(rng);
+  const int B = 1024;
+  casrl::rl::ReplayMemory memory(B);
+  for (int b = 0; b < B; ++b) {
+    casrl::rl::Transition t;
+    for (auto& h : t.host) h = static_cast<float>(rng.uniform(-1.0, 1.0));
+    t.n = static_cast<int>(rng.uniform_int(1, 9));
+    for (int k = 0; k < t.n * kOtherDim; ++k) t.other.push_back(static_cast<float>(rng.uniform(-1.5, 1.5)));
+    t.action = static_cast<int>(rng.uniform_int(0, acfg.n_actions - 1));
+    t.logp = static_cast<float>(rng.uniform(-3.0, -1.5));
+    t.adv = static_cast<float>(rng.uniform(-1.0, 1.0));
+    t.ret = static_cast<float>(rng.uniform(-1.0, 1.0));
+    memory.push(std::move(t));
+  }
+  casrl::rl::PpoParams params;
+  params.epochs = 1;
+  casrl::rl::Learner learner(*actor, *critic, params, threads, "spikegtr_atf", acfg, "gtr_mean", ccfg);
+  learner.update(memory, 1e-4, rng);  // warm-up (caches sized)
+  for (auto _ : state) {
+    const auto stats = learner.update(memory, 1e-4, rng);
+    benchmark::DoNotOptimize(stats.total_loss);
+  }
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(B), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_LearnerPpoStep)
+    ->ArgNames({"paper0_cpu1", "threads"})
+    ->ArgsProduct({{0, 1}, {1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -461,4 +461,46 @@ void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* ro
   spike_product(w, s.in, init, Y, ldy);
 }
 
+void spike_outer_accumulate(const SpikeInput& in, const float* D, int ldd, int out, float* gW, AlignedVector<float>& acc) {
+  if (in.dense() || !in.binary()) throw std::logic_error("spike_outer_accumulate: the input must be binary and gathered sparse");
+  const int K = in.width();
+  acc.resize(sz(K) * kP);
+  for (int p0 = 0; p0 < out; p0 += kP) {
+    const int pw = std::min(kP, out - p0);
+    std::fill(acc.begin(), acc.end(), 0.0F);
+    for (int j = 0; j < in.rows(); ++j) {
+      const float* d = D + sz(in.row(j)) * sz(ldd) + sz(p0);
+      const int* id = in.idx() + in.start()[j];
+      const int n = in.start()[j + 1] - in.start()[j];
+#ifdef CASRL_SPIKE_AVX2
+      if (pw == kP) {  // the row of D stays in registers while it is added to each active input's accumulator
+        const __m256 d0 = _mm256_loadu_ps(d), d1 = _mm256_loadu_ps(d + 8), d2 = _mm256_loadu_ps(d + 16),
+                     d3 = _mm256_loadu_ps(d + 24), d4 = _mm256_loadu_ps(d + 32), d5 = _mm256_loadu_ps(d + 40),
+                     d6 = _mm256_loadu_ps(d + 48), d7 = _mm256_loadu_ps(d + 56);
+        for (int e = 0; e < n; ++e) {
+          float* a = acc.data() + sz(id[e]) * kP;
+          _mm256_store_ps(a, _mm256_add_ps(_mm256_load_ps(a), d0));
+          _mm256_store_ps(a + 8, _mm256_add_ps(_mm256_load_ps(a + 8), d1));
+          _mm256_store_ps(a + 16, _mm256_add_ps(_mm256_load_ps(a + 16), d2));
+          _mm256_store_ps(a + 24, _mm256_add_ps(_mm256_load_ps(a + 24), d3));
+          _mm256_store_ps(a + 32, _mm256_add_ps(_mm256_load_ps(a + 32), d4));
+          _mm256_store_ps(a + 40, _mm256_add_ps(_mm256_load_ps(a + 40), d5));
+          _mm256_store_ps(a + 48, _mm256_add_ps(_mm256_load_ps(a + 48), d6));
+          _mm256_store_ps(a + 56, _mm256_add_ps(_mm256_load_ps(a + 56), d7));
+        }
+        continue;
+      }
+#endif
+      for (int e = 0; e < n; ++e) {
+        float* a = acc.data() + sz(id[e]) * kP;
+        for (int o = 0; o < pw; ++o) a[o] += d[o];
+      }
+    }
+    for (int o = 0; o < pw; ++o) {
+      float* g = gW + sz(p0 + o) * sz(K);
+      for (int k = 0; k < K; ++k) g[k] += acc[sz(k) * kP + sz(o)];
+    }
+  }
+}
+
 }  // namespace casrl::snn

@@ -102,4 +102,10 @@ void spike_product(const SpikeWeights& w, const SpikeInput& in, ProductInit init
 void spike_product(const SpikeWeights& w, const float* X, int ldx, const int* rows, int n_rows, ProductInit init,
                    float* Y, int ldy, ProductKernel kernel, bool binary, SpikeProductScratch& s);
 
+// The weight gradient of Y = X·W for a binary X gathered sparse into `in`: for every listed row r (ascending) and
+// active input k of that row, gW[o][k] += D[r][o] for o < out — dL/dW^T = X^T D as sums of gradient rows over the
+// active inputs only. D: row r at D + r*ldd. gW: [out][in.width()] row-major (a Linear weight's gradient). Each
+// gW entry gets one rounding: the sum over the rows is formed first (rows ascending), then added. acc: scratch.
+void spike_outer_accumulate(const SpikeInput& in, const float* D, int ldd, int out, float* gW, AlignedVector<float>& acc);
+
 }  // namespace casrl::snn

@@ -12,6 +12,7 @@ casrl_add_test(sim_testcases_test SOURCES sim_testcases_test.cpp LIBS casrl::sim
 casrl_add_test(eval_metrics_test SOURCES eval_metrics_test.cpp LIBS casrl::eval)
 casrl_add_test(snn_actor_test SOURCES snn_actor_test.cpp LIBS casrl::snn)
 casrl_add_test(snn_fast_actor_test SOURCES snn_fast_actor_test.cpp LIBS casrl::snn)
+casrl_add_test(snn_spike_linear_test SOURCES snn_spike_linear_test.cpp LIBS casrl::snn)
 casrl_add_test(snn_critic_test SOURCES snn_critic_test.cpp LIBS casrl::snn)
 casrl_add_test(snn_params_test SOURCES snn_params_test.cpp LIBS casrl::snn)
 casrl_add_test(snn_ppo_test SOURCES snn_ppo_test.cpp LIBS casrl::snn)

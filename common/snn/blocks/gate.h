@@ -1,6 +1,7 @@
 #pragma once
 // Gating unit (Eq. 10), spiking or smooth.
 #include "snn/blocks/neuron.h"
+#include "snn/blocks/spike_linear.h"
 
 namespace casrl::snn::blocks {
 
@@ -32,6 +33,8 @@ struct Gate {
   bool spiking = true;
   Mat<S> rp, zp, hp, r, z, h, rx, o;
   Mat<S> gz, ghp, grx, grp, sz, sh, sr;  // backward scratch (sz, sh, sr: spiking surrogates of zp, hp, rp)
+  SpikeOperand<S> opx, opy, oprx;         // x, y and r x; binary in a spiking gate
+  SpikeLinearScratch sl;
 
   // d a / d pre given pre and a (compile-time choice: the loops vectorise).
   template <bool kSpiking>
@@ -53,10 +56,12 @@ struct Gate {
   void forward(const ParamSet<S>& ps, const Mat<S>& x, const Mat<S>& y) {
     using detail::W;
     const Idx E = x.rows(), n = x.cols();
-    rp.noalias() = W(ps, idx.Wr) * y;
-    rp.noalias() += W(ps, idx.Ur) * x;
-    zp.noalias() = W(ps, idx.Wz) * y;
-    zp.noalias() += W(ps, idx.Uz) * x;
+    opx.set(x, spiking);
+    opy.set(y, spiking);
+    spike_linear(ps, idx.Wr, opy, rp, false, sl);
+    spike_linear(ps, idx.Ur, opx, rp, true, sl);
+    spike_linear(ps, idx.Wz, opy, zp, false, sl);
+    spike_linear(ps, idx.Uz, opx, zp, true, sl);
     zp.colwise() -= detail::bvec(ps, idx.bg, static_cast<int>(E));
     r.resize(E, n);
     z.resize(E, n);
@@ -65,23 +70,23 @@ struct Gate {
     o.resize(E, n);
     // The activation is chosen outside the loops so that they vectorise.
     if (spiking) {
-      gate_values(x, y, ps, [](S v) { return detail::fire(Spike::G, v); }, [](S v) { return detail::fire(Spike::G, v); });
+      gate_values(x, ps, [](S v) { return detail::fire(Spike::G, v); }, [](S v) { return detail::fire(Spike::G, v); });
     } else {
-      gate_values(x, y, ps, [](S v) { return sigmoid(v); }, [](S v) { return std::tanh(v); });
+      gate_values(x, ps, [](S v) { return sigmoid(v); }, [](S v) { return std::tanh(v); });
     }
   }
 
   template <class A, class AH>
-  void gate_values(const Mat<S>& x, const Mat<S>& y, const ParamSet<S>& ps, A a, AH a_h) {
-    using detail::W;
+  void gate_values(const Mat<S>& x, const ParamSet<S>& ps, A a, AH a_h) {
     const Idx N = x.size();
     for (Idx k = 0; k < N; ++k) {
       r(k) = a(rp(k));
       z(k) = a(zp(k));
       rx(k) = r(k) * x(k);
     }
-    hp.noalias() = W(ps, idx.Wg) * y;
-    hp.noalias() += W(ps, idx.Ug) * rx;
+    oprx.set(rx, spiking);
+    spike_linear(ps, idx.Wg, opy, hp, false, sl);
+    spike_linear(ps, idx.Ug, oprx, hp, true, sl);
     for (Idx k = 0; k < N; ++k) {
       h(k) = a_h(hp(k));
       o(k) = (S(1) - z(k)) * x(k) + z(k) * h(k);
@@ -97,9 +102,9 @@ struct Gate {
     }
   }
 
+  // y is read through opy (set by forward).
   template <bool kSp>
-  void backward_impl(ParamSet<S>& ps, const Mat<S>& x, const Mat<S>& y, const Mat<S>& go, Mat<S>& gx, Mat<S>& gy) {
-    using detail::gW;
+  void backward_impl(ParamSet<S>& ps, const Mat<S>& x, const Mat<S>& /*y*/, const Mat<S>& go, Mat<S>& gx, Mat<S>& gy) {
     using detail::W;
     const Idx E = x.rows(), n = x.cols();
     gz.resize(E, n);
@@ -129,8 +134,8 @@ struct Gate {
     // skip their GEMMs (they would add exact zeros).
     const bool h_path = !ghp.isZero(S(0));
     if (h_path) {
-      gW(ps, idx.Wg).noalias() += ghp * y.transpose();
-      gW(ps, idx.Ug).noalias() += ghp * rx.transpose();
+      spike_linear_grad(ps, idx.Wg, opy, ghp, sl);
+      spike_linear_grad(ps, idx.Ug, oprx, ghp, sl);
       gy.noalias() = W(ps, idx.Wg).transpose() * ghp;
       grx.noalias() = W(ps, idx.Ug).transpose() * ghp;
       grp.resize(E, n);
@@ -148,8 +153,8 @@ struct Gate {
         }
       }
     }
-    gW(ps, idx.Wz).noalias() += gz * y.transpose();
-    gW(ps, idx.Uz).noalias() += gz * x.transpose();
+    spike_linear_grad(ps, idx.Wz, opy, gz, sl);
+    spike_linear_grad(ps, idx.Uz, opx, gz, sl);
     detail::gvec(ps, idx.bg, static_cast<int>(E)).noalias() -= detail::row_sums(gz);
     if (h_path) {
       gy.noalias() += W(ps, idx.Wz).transpose() * gz;
@@ -158,8 +163,8 @@ struct Gate {
     }
     gx.noalias() += W(ps, idx.Uz).transpose() * gz;
     if (h_path) {
-      gW(ps, idx.Wr).noalias() += grp * y.transpose();
-      gW(ps, idx.Ur).noalias() += grp * x.transpose();
+      spike_linear_grad(ps, idx.Wr, opy, grp, sl);
+      spike_linear_grad(ps, idx.Ur, opx, grp, sl);
       gy.noalias() += W(ps, idx.Wr).transpose() * grp;
       gx.noalias() += W(ps, idx.Ur).transpose() * grp;
     }

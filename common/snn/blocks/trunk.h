@@ -28,6 +28,8 @@ struct SpikeGtrTrunk {
   Mat<S> X, ce, e_v, e_s, kv_v, kv_s, q_v, q_s, u, a1_v, a1_s, m1_v, m1_s, m2_v, m2_s;
   Mat<S> cur_kv, cur_q, cur_e, cur_m;                     // input currents, one buffer per shape (no reallocation)
   Mat<S> go1, gm2, gm1, ges, ga1, gu, gq, gkv, gce;       // backward scratch
+  SpikeOperand<S> op_e, op_u, op_o1, op_m1;                // inputs of kv|q, proj, mlp1, mlp2 (all but u binary)
+  SpikeLinearScratch sl;
 
   void add_params(ParamSet<S>& ps, const std::string& prefix, const SpikeTrunkConfig& c) {
     cfg = c;
@@ -59,18 +61,21 @@ struct SpikeGtrTrunk {
     ce.resize(cfg.emb, P);
     detail::linear(ps, embed, X, ce);
     neuron_forward(Spike::R, one, T, ce, P, e_v, e_s);
-    auto layer = [&](const Lin& l, const Mat<S>& in, Mat<S>& cur, Spike k, Mat<S>& v, Mat<S>& sp) {
+    auto layer = [&](const Lin& l, SpikeOperand<S>& in, const Mat<S>& x, bool binary, Mat<S>& cur, Spike k, Mat<S>& v,
+                     Mat<S>& sp) {
+      in.set(x, binary);
       cur.resize(l.out, TP);
-      detail::linear(ps, l, in, cur);
+      spike_linear(ps, l, in, cur, false, sl);
       neuron_forward(k, one, T, cur, P, v, sp);
     };
-    layer(kv, e_s, cur_kv, Spike::S, kv_v, kv_s);
-    layer(q, e_s, cur_q, Spike::S, q_v, q_s);
+    layer(kv, op_e, e_s, true, cur_kv, Spike::S, kv_v, kv_s);
+    spike_linear(ps, q, op_e, cur_q, false, sl);
+    neuron_forward(Spike::S, one, T, cur_q, P, q_v, q_s);
     att.forward(lay, T, q_s, kv_s, u);
-    layer(proj, u, cur_e, Spike::R, a1_v, a1_s);
+    layer(proj, op_u, u, false, cur_e, Spike::R, a1_v, a1_s);
     g1.forward(ps, e_s, a1_s);
-    layer(mlp1, g1.o, cur_m, Spike::R, m1_v, m1_s);
-    layer(mlp2, m1_s, cur_e, Spike::R, m2_v, m2_s);
+    layer(mlp1, op_o1, g1.o, true, cur_m, Spike::R, m1_v, m1_s);
+    layer(mlp2, op_m1, m1_s, true, cur_e, Spike::R, m2_v, m2_s);
     g2.forward(ps, g1.o, m2_s);
     return g2.o;
   }
@@ -81,21 +86,21 @@ struct SpikeGtrTrunk {
     const S one(1);
     g2.backward(ps, g1.o, m2_s, go2, go1, gm2);
     detail::neuron_backward(Spike::R, one, T, m2_v, m2_s, gm2);
-    detail::linear_grad_params(ps, mlp2, m1_s, gm2);
+    spike_linear_grad(ps, mlp2, op_m1, gm2, sl);
     gm1.noalias() = W(ps, mlp2).transpose() * gm2;
     detail::neuron_backward(Spike::R, one, T, m1_v, m1_s, gm1);
-    detail::linear_grad_params(ps, mlp1, g1.o, gm1);
+    spike_linear_grad(ps, mlp1, op_o1, gm1, sl);
     go1.noalias() += W(ps, mlp1).transpose() * gm1;
     g1.backward(ps, e_s, a1_s, go1, ges, ga1);
     detail::neuron_backward(Spike::R, one, T, a1_v, a1_s, ga1);
-    detail::linear_grad_params(ps, proj, u, ga1);
+    spike_linear_grad(ps, proj, op_u, ga1, sl);
     gu.noalias() = W(ps, proj).transpose() * ga1;
     att.backward(lay, q_s, kv_s, gu, gq, gkv);
     detail::neuron_backward(Spike::S, one, T, kv_v, kv_s, gkv);
-    detail::linear_grad_params(ps, kv, e_s, gkv);
+    spike_linear_grad(ps, kv, op_e, gkv, sl);
     ges.noalias() += W(ps, kv).transpose() * gkv;
     detail::neuron_backward(Spike::S, one, T, q_v, q_s, gq);
-    detail::linear_grad_params(ps, q, e_s, gq);
+    spike_linear_grad(ps, q, op_e, gq, sl);
     ges.noalias() += W(ps, q).transpose() * gq;
     detail::neuron_backward(Spike::R, one, T, e_v, e_s, ges);
     sum_steps(ges, T, P, gce);
