@@ -68,29 +68,27 @@ struct Gate {
     rx.resize(E, n);
     h.resize(E, n);
     o.resize(E, n);
-    // The activation is chosen outside the loops so that they vectorise.
+    // The activation is chosen at compile time and applied to whole arrays (Eigen's vectorised exp and tanh: a
+    // scalar std::exp / std::tanh per element was most of the smooth gate's time).
     if (spiking) {
-      gate_values(x, ps, [](S v) { return detail::fire(Spike::G, v); }, [](S v) { return detail::fire(Spike::G, v); });
+      const auto fire = [](const auto& v) { return (v >= S(0)).template cast<S>(); };  // detail::fire(Spike::G, .)
+      gate_values(x, ps, fire, fire);
     } else {
-      gate_values(x, ps, [](S v) { return sigmoid(v); }, [](S v) { return std::tanh(v); });
+      gate_values(
+          x, ps, [](const auto& v) { return (S(1) + (-v).exp()).inverse(); }, [](const auto& v) { return v.tanh(); });
     }
   }
 
   template <class A, class AH>
   void gate_values(const Mat<S>& x, const ParamSet<S>& ps, A a, AH a_h) {
-    const Idx N = x.size();
-    for (Idx k = 0; k < N; ++k) {
-      r(k) = a(rp(k));
-      z(k) = a(zp(k));
-      rx(k) = r(k) * x(k);
-    }
+    r.array() = a(rp.array());
+    z.array() = a(zp.array());
+    rx.array() = r.array() * x.array();
     oprx.set(rx, spiking);
     spike_linear(ps, idx.Wg, opy, hp, false, sl);
     spike_linear(ps, idx.Ug, oprx, hp, true, sl);
-    for (Idx k = 0; k < N; ++k) {
-      h(k) = a_h(hp(k));
-      o(k) = (S(1) - z(k)) * x(k) + z(k) * h(k);
-    }
+    h.array() = a_h(hp.array());
+    o.array() = (S(1) - z.array()) * x.array() + z.array() * h.array();
   }
 
   // gx, gy are overwritten with dL/dx, dL/dy.
