@@ -377,7 +377,7 @@ TEST_CASE("casrl fleet up trains to the requested update and leaves a checkpoint
                                   std::to_string(kDomainBase + 7)});
   REQUIRE(mon.wait(30).has_value());
   const bool still_running = fleet.running();  // the monitor must have seen a live fleet
-  const auto st = fleet.wait(120);
+  const auto st = fleet.wait(120 * casrl::testing::kSlowdown);  // 150 updates: slower under TSan
   INFO(f.all_logs());
   REQUIRE(st.has_value());
   REQUIRE(casrl::exited_ok(*st));

@@ -38,6 +38,15 @@ inline int domain_base() {
   return e != nullptr ? std::atoi(e) : 40;
 }
 
+// How much slower processes run in this build: ThreadSanitizer costs 5-15x (GCC defines __SANITIZE_THREAD__ for
+// -fsanitize=thread). Deadlines of waits for work that scales with the processes' speed (a fleet training to an
+// update count) are multiplied by it; deadlines for a reaction (a signal, a lost session) are not.
+#ifdef __SANITIZE_THREAD__
+inline constexpr int kSlowdown = 10;
+#else
+inline constexpr int kSlowdown = 1;
+#endif
+
 // A TCP port free right now on 127.0.0.1: a plain socket (no SO_REUSEPORT, unlike the cpp-httplib server casrl once used), bound to port 0 and
 // closed again before returning, so the test never keeps it listening (the monitor test's flake). Another process
 // may still take it before the caller binds it; -1 when none could be had.
