@@ -48,8 +48,11 @@ void WorkerPool::work(int id) {
       err = std::current_exception();
     }
     {
+      // Moved, not copied: the worker must keep no reference to the exception once the caller may have it, or the
+      // worker's release could be the last one and free the exception after the caller read it, ordered only by
+      // libstdc++'s (uninstrumented) reference count — a ThreadSanitizer report.
       std::lock_guard<std::mutex> lk(mu_);
-      errors_[static_cast<std::size_t>(id)] = err;
+      errors_[static_cast<std::size_t>(id)] = std::move(err);
       if (--pending_ == 0) done_cv_.notify_all();
     }
   }
