@@ -16,6 +16,10 @@ namespace casrl {
 inline int run_cli(CLI::App& app, int argc, char** argv, const std::function<int()>& body) {
   ignore_sigpipe();  // a closed stdout pipe must never kill a casrl process (see core/signals.h)
   keep_freed_memory();
+  // spdlog builds its registry (the default logger) on first use, inside Debian's uninstrumented libspdlog: made
+  // here, before any thread exists, so that a DDS watchdog or stats thread logging first cannot race the main
+  // thread's first log line (two ThreadSanitizer reports in the learner and the worker).
+  spdlog::default_logger_raw();
   try {
     app.parse(argc, argv);
     return body();
