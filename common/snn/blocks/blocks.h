@@ -5,6 +5,7 @@
 // Scratch buffers are members, reused between calls (no allocation once warm).
 //   layout.h      Layout (sample-major), SeqLayout (step-major), packing, pooling, add_linear
 //   neuron.h      reset neurons over T steps (forward; backward in detail/eigen_ops.h), ReLU
+//   spike_linear.h  training products on binary spikes (sums of active weight / gradient rows, float)
 //   gate.h        gating unit, spiking (Heaviside, erf surrogate) or smooth (sigmoid / tanh)
 //   layer_norm.h  LayerNorm
 //   attention.h   causal softmax attention; the spiking attention map (triangular caches)
