@@ -30,6 +30,9 @@ int sh(const std::string& cmd) {
   return std::system(cmd.c_str());
 }
 
+// cmake is not a casrl process: the tsan test preset's LD_PRELOAD (an instrumented shim) would crash it.
+const std::string kCmake = "env -u LD_PRELOAD cmake";
+
 std::string fmt17(double v) {
   char b[64];
   std::snprintf(b, sizeof b, "%.17g", v);
@@ -46,7 +49,7 @@ TEST_CASE("an outside project links the installed casrl::policy and reproduces t
   const fs::path log = tmp / "log.txt";
   const std::string q = " >>" + log.string() + " 2>&1";
   INFO(casrl::testing::slurp(log));
-  REQUIRE(sh("cmake --install " + std::string(CASRL_BINARY_DIR) + " --prefix " + prefix.string() + q) == 0);
+  REQUIRE(sh(kCmake + " --install " + std::string(CASRL_BINARY_DIR) + " --prefix " + prefix.string() + q) == 0);
   REQUIRE(fs::exists(prefix / "include" / "casrl" / "policy.h"));
   // The public header needs neither DDS nor protobuf.
   const std::string header = casrl::testing::slurp(prefix / "include" / "casrl" / "policy.h");
@@ -61,9 +64,9 @@ TEST_CASE("an outside project links the installed casrl::policy and reproduces t
   }
   const fs::path src = fs::path(CASRL_SOURCE_DIR) / "tests" / "install" / "outside_project";
   const fs::path build = tmp / "build";
-  REQUIRE(sh("cmake -S " + src.string() + " -B " + build.string() + " -DCMAKE_PREFIX_PATH=" + prefix.string() +
+  REQUIRE(sh(kCmake + " -S " + src.string() + " -B " + build.string() + " -DCMAKE_PREFIX_PATH=" + prefix.string() +
              " -DCMAKE_BUILD_TYPE=Release" + q) == 0);
-  REQUIRE(sh("cmake --build " + build.string() + q) == 0);
+  REQUIRE(sh(kCmake + " --build " + build.string() + q) == 0);
 
   // States of a 4-agent circle at a few steps, greedy and sampled.
   const fs::path model = fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt";

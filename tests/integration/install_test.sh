@@ -13,7 +13,8 @@ trap 'rm -rf "$WORK"' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 P=$WORK/prefix
 
-cmake --install "$BUILD" --prefix "$P" >"$WORK/install.log" 2>&1 || { cat "$WORK/install.log"; fail "cmake --install"; }
+# (cmake is not a casrl process: the tsan test preset's LD_PRELOAD, an instrumented shim, would crash it)
+env -u LD_PRELOAD cmake --install "$BUILD" --prefix "$P" >"$WORK/install.log" 2>&1 || { cat "$WORK/install.log"; fail "cmake --install"; }
 for f in bin/casrl bin/casrl-learner bin/casrl-worker share/casrl/slurm/fleet.sbatch share/casrl/slurm/local-cluster.sh \
   share/casrl/k8s/Dockerfile share/casrl/debian-packages.txt share/casrl/install-deps.sh; do
   [ -e "$P/$f" ] || fail "$f not installed"
