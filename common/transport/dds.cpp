@@ -123,6 +123,17 @@ int resolve_domain(int flag_value) {
   return d;
 }
 
+double default_handshake_timeout_s() {
+  const char* env = std::getenv("CASRL_HANDSHAKE_TIMEOUT_S");
+  if (env == nullptr || *env == '\0') return 5.0;
+  char* end = nullptr;
+  const double v = std::strtod(env, &end);
+  if (end == env || *end != '\0' || !(v >= 0.5 && v <= 600.0)) {
+    throw UsageError(std::string("CASRL_HANDSHAKE_TIMEOUT_S = '") + env + "' is not a number of seconds in [0.5, 600]");
+  }
+  return v;
+}
+
 void load_qos_profiles() {
   static std::once_flag once;
   static std::string error;

@@ -19,12 +19,16 @@ namespace casrl::transport {
 enum class Topic { kTrajectories, kWeights, kLearnerStats, kWorkerStatus, kScenarioCommands, kPolicyServerStats };
 const char* topic_name(Topic t);
 
+// The handshake watchdog's bound: $CASRL_HANDSHAKE_TIMEOUT_S when set (slow machines, sanitizer builds), else 5 s.
+// UsageError when the variable is not a number in [0.5, 600].
+double default_handshake_timeout_s();
+
 // DDS-Security for a participant (docs/security.md): the identity's files, checked before Fast DDS sees them
 // (Fast DDS reports most mistakes as a silent "no match" or an unexplained failure).
 struct DdsSecurity {
   security::IdentityFiles files;
   bool preflight = true;  // false only for attack tests that must reach Fast DDS with bad files
-  double handshake_timeout_s = 5.0;  // watchdog bound (see Participant)
+  double handshake_timeout_s = default_handshake_timeout_s();  // watchdog bound (see Participant)
 };
 
 struct DdsOptions {

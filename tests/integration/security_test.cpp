@@ -284,7 +284,8 @@ TEST_CASE("outsiders and a worker's credentials beyond its grant read nothing an
 
 // Fast DDS 2.9 leaves about 4 % of participant pairs unauthenticated forever when 9 secured participants start
 // together (dds-security-notes 5c). The handshake watchdog must turn every start into a full match. CI runs
-// CASRL_SECURE_START_RUNS (default 3) starts; docs/security.md reports a 20-run session.
+// CASRL_SECURE_START_RUNS (default 3) starts; docs/security.md reports a 20-run session. Under TSan the tsan test
+// preset raises the watchdog's bound (CASRL_HANDSHAKE_TIMEOUT_S): slow handshakes are not stuck ones.
 TEST_CASE("1 learner and 8 secured workers started together always reach full match", "[security]") {
   const char* env = std::getenv("CASRL_SECURE_START_RUNS");
   const int runs = env != nullptr ? std::max(1, std::atoi(env)) : 3;
@@ -303,7 +304,7 @@ TEST_CASE("1 learner and 8 secured workers started together always reach full ma
           for (const auto& [id, w] : s.workers) with_weights += w.status.policy_version() >= 0 ? 1 : 0;
           return with_weights >= 8;
         },
-        90);
+        90 * casrl::testing::kSlowdown);
     const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // Every watchdog action is logged by the process that acted ("re-creating this participant").
     int recoveries = static_cast<int>(f.participant().recoveries());
