@@ -71,7 +71,10 @@ if(CASRL_TSAN_FASTDDS)
   # Preloaded by the test preset: makes the timed locks of libstdc++ (pthread_mutex_clocklock) visible to GCC 12's TSan.
   add_library(casrl_tsan_clocklock SHARED "${PROJECT_SOURCE_DIR}/tests/tsan/clocklock_shim.cpp")
   # Not instrumented: it is also preloaded into the shells, discovery servers and tools the tests start.
+  # Nor linked against libtsan (CMAKE_CXX_FLAGS' -fsanitize=thread also reaches the link line): an uninstrumented
+  # program that loads libtsan late crashes (fast-discovery-server segfaulted, so netns_fleet failed under TSan).
   target_compile_options(casrl_tsan_clocklock PRIVATE -fno-sanitize=thread)
+  target_link_options(casrl_tsan_clocklock PRIVATE -fno-sanitize=thread)
   set_target_properties(casrl_tsan_clocklock PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}")
   set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/tests/tsan.supp"
                "${PROJECT_SOURCE_DIR}/tests/tsan-debian-fastdds.supp")
