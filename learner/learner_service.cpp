@@ -23,6 +23,7 @@
 #include "config/checkpoint.h"
 #include "config/config.h"
 #include "config/train_log.h"
+#include "core/teardown_deadline.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/progress.h"
@@ -429,6 +430,9 @@ class PeriodicThread {
 class LearnerService {
  public:
   LearnerService(const config::TrainConfig& cfg, const LearnerOptions& opt);
+  ~LearnerService() { teardown_.arm(); }  // bounds the members' (DDS entities') destruction
+  LearnerService(const LearnerService&) = delete;
+  LearnerService& operator=(const LearnerService&) = delete;
   LearnerSummary run();
 
  private:
@@ -454,6 +458,7 @@ class LearnerService {
   void save_checkpoint();
   void watch_for_other_learners(wire::LearnerStats& st);
 
+  TeardownDeadline teardown_{"learner"};  // first member: destroyed last
   LearnerOptions opt_;
   rl::LearnerSession s_;
   const fs::path ckpt_path_;

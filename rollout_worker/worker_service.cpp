@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "config/config.h"
+#include "core/teardown_deadline.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "metrics/metrics_server.h"
@@ -154,6 +155,9 @@ class Credit {
 class WorkerService {
  public:
   WorkerService(const config::TrainConfig& cfg, const WorkerOptions& opt);
+  ~WorkerService() { teardown_.arm(); }  // bounds the members' (DDS entities') destruction
+  WorkerService(const WorkerService&) = delete;
+  WorkerService& operator=(const WorkerService&) = delete;
   int run();
 
  private:
@@ -167,6 +171,7 @@ class WorkerService {
   void heartbeat(bool force);
   void reregister_if_lost();
 
+  TeardownDeadline teardown_{"worker"};  // first member: destroyed last
   const config::TrainConfig& cfg_;
   const WorkerOptions opt_;
   const std::uint64_t net_;

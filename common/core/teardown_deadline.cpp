@@ -1,0 +1,35 @@
+#include "core/teardown_deadline.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cstdlib>
+
+#include "core/error.h"
+
+namespace casrl {
+
+void TeardownDeadline::arm(double seconds) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (watcher_.joinable()) return;
+  watcher_ = std::thread([this, seconds] {
+    std::unique_lock<std::mutex> lk(mu_);
+    if (cv_.wait_for(lk, std::chrono::duration<double>(seconds), [this] { return done_; })) return;
+    spdlog::error("{}: shutdown did not finish within {:.0f} s (a DDS entity deletion blocked inside Fast DDS, "
+                  "e.g. eProsima/Fast-DDS#6502); exiting without it",
+                  what_, seconds);
+    spdlog::default_logger()->flush();
+    std::_Exit(kExitFailure);
+  });
+}
+
+TeardownDeadline::~TeardownDeadline() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    done_ = true;
+  }
+  cv_.notify_all();
+  if (watcher_.joinable()) watcher_.join();
+}
+
+}  // namespace casrl

@@ -1,0 +1,34 @@
+#pragma once
+// A bound on a service's teardown. Fast DDS 2.9 can deadlock on itself while entities are deleted (a receive
+// thread and the event thread waiting on each other, eProsima/Fast-DDS#6502); the process would then never exit,
+// and a fleet, a Slurm step or a test would wait on it forever. Declared as a service's first member and armed in
+// its destructor's body, it lets the other members be destroyed and, if that has not finished in time, logs what
+// happened and ends the process with kExitFailure. Disarmed (its thread joined) when destroyed itself.
+#include <condition_variable>
+#include <mutex>
+#include <string>
+#include <thread>
+
+namespace casrl {
+
+class TeardownDeadline {
+ public:
+  static constexpr double kDefault_s = 30.0;
+
+  explicit TeardownDeadline(std::string what) : what_(std::move(what)) {}
+  ~TeardownDeadline();
+  TeardownDeadline(const TeardownDeadline&) = delete;
+  TeardownDeadline& operator=(const TeardownDeadline&) = delete;
+
+  // Starts the clock (once; later calls do nothing).
+  void arm(double seconds = kDefault_s);
+
+ private:
+  std::string what_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::thread watcher_;
+};
+
+}  // namespace casrl

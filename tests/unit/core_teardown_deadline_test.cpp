@@ -1,0 +1,73 @@
+// TeardownDeadline: a teardown that hangs ends the process with kExitFailure once the deadline passes; one that
+// finishes disarms it (the process goes on and exits as it chooses). Each case runs in a forked child.
+#include <catch2/catch.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include "core/error.h"
+#include "core/teardown_deadline.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct ChildResult {
+  int exit_code = -1;
+  double took_s = 0;
+};
+
+template <class F>
+ChildResult run_child(F body) {
+  const auto t0 = Clock::now();
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    body();
+    ::_exit(0);
+  }
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  ChildResult r;
+  r.took_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("a teardown that hangs past its deadline ends the process with the failure code", "[core]") {
+  const ChildResult r = run_child([] {
+    casrl::TeardownDeadline d("test");
+    d.arm(0.3);
+    std::this_thread::sleep_for(std::chrono::seconds(60));  // a destructor blocked forever
+    ::_exit(0);
+  });
+  CHECK(r.exit_code == casrl::kExitFailure);
+  CHECK(r.took_s >= 0.3);
+  CHECK(r.took_s < 30);
+}
+
+TEST_CASE("a teardown that finishes in time disarms its deadline", "[core]") {
+  const ChildResult r = run_child([] {
+    {
+      casrl::TeardownDeadline d("test");
+      d.arm(0.5);
+      d.arm(0.01);  // a second arm changes nothing
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    std::this_thread::sleep_for(std::chrono::seconds(1));  // past the deadline: nothing may fire now
+    ::_exit(7);
+  });
+  CHECK(r.exit_code == 7);
+}
+
+TEST_CASE("a deadline never armed does nothing", "[core]") {
+  const ChildResult r = run_child([] {
+    { casrl::TeardownDeadline d("test"); }
+    ::_exit(5);
+  });
+  CHECK(r.exit_code == 5);
+}
