@@ -184,8 +184,15 @@ TrainSummary Trainer::run() {
   const std::int64_t resumed_at = m.s.update;  // rows of later updates in the log are about to be redone
 
   const std::int64_t target = m.cfg.updates() > 0 ? m.cfg.updates() : std::numeric_limits<std::int64_t>::max();
+  if (m.s.update >= target) {
+    spdlog::warn("nothing to train: the run is at update {}, at or past this run's length of {} updates (pass "
+                 "--updates above {} to continue)",
+                 m.s.update, target, m.s.update);
+  }
   const auto t0 = Clock::now();
-  Progress progress("train", target == std::numeric_limits<std::int64_t>::max() ? 0 : target - m.s.update, "updates");
+  Progress progress("train",
+                    target == std::numeric_limits<std::int64_t>::max() ? 0 : std::max<std::int64_t>(0, target - m.s.update),
+                    "updates");
   TrainSummary summary;
   const int eval_eps = m.cfg.eval_episodes();
   if (eval_eps > 0) {
@@ -275,8 +282,9 @@ TrainSummary Trainer::run() {
     summary.eval_goal_rate_last = e.goal_rate;
     summary.eval_reward_last = e.mean_reward;
   }
-  // Always leave a checkpoint of the final state (also after Ctrl-C).
-  m.save_checkpoint(checkpointer, seconds_since(t0));
+  // Always leave a checkpoint of the final state (also after Ctrl-C); a resume that trained nothing leaves the
+  // stored one untouched.
+  if (!m.opt.resume || m.s.update != resumed_at) m.save_checkpoint(checkpointer, seconds_since(t0));
   if (m.opt.progress) progress.finish(fmt::format("update {}", m.s.update));
   summary.updates = m.s.update;
   summary.samples = m.s.stats.samples();

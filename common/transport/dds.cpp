@@ -318,13 +318,13 @@ Participant::Participant(const DdsOptions& opt, const std::string& name) : impl_
     add_security_properties(m.qos, m.sec->files);
     // Who this participant waits for (fleet names: casrl-learner, casrl-worker-N; see the class comment).
     if (name == "casrl-learner") {
-      m.expect = {"casrl-worker-"};
+      m.handshakes.emplace(std::vector<std::string>{"casrl-worker-"});
     } else if (name.rfind("casrl-worker-", 0) == 0) {
-      m.expect = {"casrl-learner"};
+      m.handshakes.emplace(std::vector<std::string>{"casrl-learner"});
       m.may_recover = true;
     } else {
       // Observers (monitor, tests) also show policy servers.
-      m.expect = {"casrl-learner", "casrl-worker-", "casrl-policy-server"};
+      m.handshakes.emplace(std::vector<std::string>{"casrl-learner", "casrl-worker-", "casrl-policy-server"});
       m.may_recover = true;
     }
   }

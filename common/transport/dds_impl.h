@@ -9,12 +9,15 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/reader/ReaderDiscoveryInfo.h>
+#include <fastdds/rtps/writer/WriterDiscoveryInfo.h>
 #include <fastrtps/config.h>
 #include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <iterator>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -26,6 +29,7 @@
 
 #include "core/error.h"
 #include "transport/dds.h"
+#include "transport/handshake_tracker.h"
 
 namespace casrl::transport {
 
@@ -60,16 +64,14 @@ struct Participant::Impl : public fdds::DomainParticipantListener {
   std::map<std::string, fdds::Topic*> topics;
   std::map<std::string, fdds::TypeSupport> types;
 
-  // Watchdog state (listener threads write, the watchdog thread reads).
-  struct Peer {
-    std::string name;
-    Clock::time_point seen;
-    bool reported = false;
-  };
-  std::mutex peers_mu;
-  std::map<std::string, Peer> pending;   // discovered, expected, not yet authenticated (by GUID prefix)
-  std::map<std::string, int> recovered_for;  // remote GUID prefix -> re-creations made for it
-  std::vector<std::string> expect;       // participant-name prefixes this one expects
+  // Watchdog state: Fast DDS's listener threads report events to `handshakes`, the watchdog thread asks it.
+  std::optional<HandshakeTracker> handshakes;  // set with the expected peers before the participant exists
+  // The participant a re-creation replaces: its callbacks (it may report peers removed while it is deleted) no
+  // longer describe this process's connections and are ignored.
+  std::atomic<const fdds::DomainParticipant*> retired{nullptr};
+  std::map<std::string, int> recovered_for;  // remote GUID prefix -> re-creations made for it (watchdog thread)
+  // A bound, so that a peer that can never complete a handshake with us cannot make us re-create forever.
+  static constexpr int kMaxRecoveriesPerPeer = 3;
   bool may_recover = false;
   // Request/reply endpoints (rpc.cpp) hold raw Fast DDS entities that a re-creation would leave dangling: a
   // participant that has any never re-creates itself (the watchdog still reports stuck handshakes).
@@ -136,41 +138,40 @@ struct Participant::Impl : public fdds::DomainParticipantListener {
     ss << g.guidPrefix;
     return ss.str();
   }
-  bool expected(const std::string& peer) const {
-    for (const auto& e : expect) {
-      if (peer.rfind(e, 0) == 0) return true;
-    }
-    return false;
-  }
-  void on_participant_discovery(fdds::DomainParticipant*,
+  bool tracking(const fdds::DomainParticipant* from) const { return handshakes && from != retired.load(); }
+  void on_participant_discovery(fdds::DomainParticipant* from,
                                 eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using S = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    if (!tracking(from)) return;
     const std::string guid = prefix_of(info.info.m_guid);
-    std::lock_guard<std::mutex> lock(peers_mu);
     if (info.status == S::DISCOVERED_PARTICIPANT) {
-      const std::string peer = info.info.m_participantName.to_string();
-      if (expected(peer)) pending.emplace(guid, Peer{peer, Clock::now()});
+      handshakes->discovered(guid, info.info.m_participantName.to_string(), Clock::now());
     } else if (info.status == S::REMOVED_PARTICIPANT || info.status == S::DROPPED_PARTICIPANT) {
-      pending.erase(guid);
+      handshakes->removed(guid);
     }
   }
 #if HAVE_SECURITY
-  void onParticipantAuthentication(fdds::DomainParticipant*,
+  void onParticipantAuthentication(fdds::DomainParticipant* from,
                                    eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
     using A = eprosima::fastrtps::rtps::ParticipantAuthenticationInfo;
+    if (!tracking(from)) return;
     const std::string guid = prefix_of(info.guid);
-    std::string peer;
-    {
-      std::lock_guard<std::mutex> lock(peers_mu);
-      auto it = pending.find(guid);
-      if (it != pending.end()) peer = it->second.name;
-      pending.erase(guid);  // decided either way: not a stuck handshake
-    }
     if (info.status == A::UNAUTHORIZED_PARTICIPANT) {
-      spdlog::debug("{}: DDS-Security refused participant {} {}", name, guid, peer);
+      handshakes->removed(guid);  // decided: refused is not stuck
+      spdlog::debug("{}: DDS-Security refused participant {}", name, guid);
+    } else {
+      handshakes->authenticated(guid);
     }
   }
 #endif
+  void on_subscriber_discovery(fdds::DomainParticipant* from,
+                               eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
+    if (tracking(from)) handshakes->endpoint_arrived(prefix_of(info.info.guid()));
+  }
+  void on_publisher_discovery(fdds::DomainParticipant* from,
+                              eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    if (tracking(from)) handshakes->endpoint_arrived(prefix_of(info.info.guid()));
+  }
 
   // ---- watchdog thread ----
   void watch() {
@@ -179,34 +180,26 @@ struct Participant::Impl : public fdds::DomainParticipantListener {
     while (!quit.load()) {
       quit_cv.wait_for(lk, std::chrono::milliseconds(250), [this] { return quit.load(); });
       if (quit.load()) return;
-      std::string stuck_guid, stuck_name;
-      double waited_s = 0;
-      {
-        std::lock_guard<std::mutex> lock(peers_mu);
-        const auto now = Clock::now();
-        for (auto& [guid, p] : pending) {
-          waited_s = std::chrono::duration<double>(now - p.seen).count();
-          if (waited_s < sec->handshake_timeout_s || p.reported) continue;
-          p.reported = true;
-          ++stuck;
-          stuck_guid = guid;
-          stuck_name = p.name;
-          break;
-        }
-      }
-      if (stuck_guid.empty()) continue;
-      int& n = recovered_for[stuck_guid];
-      if (!may_recover || has_raw_endpoints.load() || n >= 2) {
-        spdlog::warn("{}: handshake watchdog: DDS-Security authentication with {} ({}) not complete after {:.1f} s{}",
-                     name, stuck_name, stuck_guid, waited_s,
+      const auto late = handshakes->next_overdue(Clock::now(), sec->handshake_timeout_s);
+      if (!late) continue;
+      ++stuck;
+      const std::string problem =
+          late->one_sided
+              ? fmt::format("DDS-Security handshake with {} ({}) finished on this side only: none of its endpoints "
+                            "arrived after {:.1f} s",
+                            late->name, late->guid, late->waited_s)
+              : fmt::format("DDS-Security authentication with {} ({}) not complete after {:.1f} s", late->name,
+                            late->guid, late->waited_s);
+      int& n = recovered_for[late->guid];
+      if (!may_recover || has_raw_endpoints.load() || n >= kMaxRecoveriesPerPeer) {
+        spdlog::warn("{}: handshake watchdog: {}{}", name, problem,
                      may_recover ? "; not re-creating again for it (foreign credentials?)" : "; its side recovers");
         continue;
       }
       ++n;
       ++recoveries;
-      spdlog::warn("{}: handshake watchdog: DDS-Security authentication with {} ({}) not complete after {:.1f} s; "
-                   "re-creating this participant (recovery {})",
-                   name, stuck_name, stuck_guid, waited_s, recoveries.load());
+      spdlog::warn("{}: handshake watchdog: {}; re-creating this participant (recovery {})", name, problem,
+                   recoveries.load());
       try {
         recreate();
       } catch (const std::exception& e) {
@@ -217,18 +210,25 @@ struct Participant::Impl : public fdds::DomainParticipantListener {
 
   // New participant and endpoints first, then a short exclusive swap, then the old ones are deleted: an
   // endpoint's user (write, matched, a reader callback) never waits on Fast DDS under the lock.
+  // Every peer known before is pending again from now: the new participant must discover, authenticate and get
+  // endpoints from each of them, and one it never even discovers is caught too.
   void recreate() {
+    const auto t0 = Clock::now();
     std::lock_guard<std::mutex> reg(registry_mu);
-    Entities fresh = create_entities();
+    retired = participant;
+    handshakes->reseed(t0);
+    Entities fresh;
+    try {
+      fresh = create_entities();
+    } catch (...) {
+      retired = nullptr;  // the current participant stays in use
+      throw;
+    }
     Entities old{participant, publisher, subscriber};
     std::map<std::string, fdds::Topic*> old_topics;
     std::vector<void*> made;
     {
       std::unique_lock<std::shared_mutex> use(use_mu);
-      {
-        std::lock_guard<std::mutex> lock(peers_mu);
-        pending.clear();
-      }
       participant = fresh.participant;
       publisher = fresh.publisher;
       subscriber = fresh.subscriber;
@@ -242,6 +242,9 @@ struct Participant::Impl : public fdds::DomainParticipantListener {
     }
     for (std::size_t i = 0; i < endpoints.size(); ++i) endpoints[i]->close(made[i], old.publisher, old.subscriber);
     destroy_entities(old);
+    retired = nullptr;  // deleted: a later participant may get its address
+    spdlog::info("{}: handshake watchdog: participant re-created in {:.2f} s (now {})", name,
+                 std::chrono::duration<double>(Clock::now() - t0).count(), prefix_of(participant->guid()));
   }
 };
 

@@ -71,6 +71,14 @@ TEST_CASE("train, inspect, plot and evaluate a checkpoint", "[cli][train]") {
   CHECK(slurp(dir / "checkpoint.ckpt") == before);
   // --resume continues from it.
   CHECK(run("train --preset tiny --updates 6 --resume --run-dir " + dir.string()).code == 0);
+  // Resuming at or past the run's length trains nothing and says how to continue; the checkpoint stays.
+  const std::string at6 = slurp(dir / "checkpoint.ckpt");
+  const Result done = run("train --preset tiny --updates 5 --resume --run-dir " + dir.string());
+  INFO(done.output);
+  CHECK(done.code == 0);
+  CHECK(done.output.find("nothing to train: the run is at update 6") != std::string::npos);
+  CHECK(done.output.find("--updates above 6") != std::string::npos);
+  CHECK(slurp(dir / "checkpoint.ckpt") == at6);
 
   // A corrupt checkpoint is refused with a message naming the file.
   std::string bytes = slurp(dir / "checkpoint.ckpt");

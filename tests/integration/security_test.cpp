@@ -318,12 +318,29 @@ TEST_CASE("1 learner and 8 secured workers started together always reach full ma
       return n;
     }();
     INFO("run " << run << ": " << logs);
+    if (!full) {
+      // What was missing, and what every watchdog did, compactly (the logs above are tails).
+      const auto s = f.snapshot();
+      std::string missing;
+      for (int i = 1; i <= 8; ++i) {
+        const auto it = s.workers.find(static_cast<std::uint32_t>(i));
+        if (it == s.workers.end()) {
+          missing += " worker-" + std::to_string(i) + " (no status)";
+        } else if (it->second.status.policy_version() < 0) {
+          missing += " worker-" + std::to_string(i) + " (no weights)";
+        }
+      }
+      FAIL_CHECK("run " << run << ": learner matched " << (s.learner ? s.learner->matched_workers() : 0)
+                        << " trajectory writers; missing:" << missing << "\nwatchdog lines:\n"
+                        << f.lines_with("handshake watchdog"));
+    }
     REQUIRE(full);
     recoveries_total += recoveries;
     recovered_runs += recoveries > 0 ? 1 : 0;
     slowest_s = std::max(slowest_s, took_s);
     WARN("secured 1+8 start, run " << run << "/" << runs << ": full match in " << took_s << " s; watchdog "
-                                   << recoveries << " re-creation(s), " << stuck_seen << " report(s)");
+                                   << recoveries << " re-creation(s), " << stuck_seen << " report(s)\n"
+                                   << f.lines_with("handshake watchdog"));
   }
   WARN("secured 1+8 start: " << runs << "/" << runs << " runs reached full match (slowest " << slowest_s
                              << " s); the watchdog acted in " << recovered_runs << " run(s), " << recoveries_total

@@ -147,6 +147,23 @@ class Fleet {
   Subprocess& proc(const std::string& key) { return *procs_.at(key); }
   std::string log(const std::string& key) const { return logs_.count(key) ? slurp(logs_.at(key)) : std::string(); }
 
+  // Every line of every log that contains `needle`, as "key: line" (whole logs, not tails).
+  std::string lines_with(const std::string& needle) const {
+    std::string out;
+    for (const auto& [k, p] : logs_) {
+      const std::string text = slurp(p);
+      for (std::size_t a = 0; a < text.size();) {
+        std::size_t b = text.find('\n', a);
+        if (b == std::string::npos) b = text.size();
+        if (text.substr(a, b - a).find(needle) != std::string::npos) {
+          out += k + ": " + text.substr(a, b - a) + "\n";
+        }
+        a = b + 1;
+      }
+    }
+    return out;
+  }
+
   // Every log, for failure messages.
   std::string all_logs() const {
     std::string out;

@@ -30,6 +30,7 @@ casrl_add_test(rl_energy_test SOURCES rl_energy_test.cpp LIBS casrl::rl casrl::e
 casrl_add_test(transport_codec_test SOURCES transport_codec_test.cpp LIBS casrl::transport)
 casrl_add_test(transport_monitor_test SOURCES transport_monitor_test.cpp LIBS casrl::transport)
 casrl_add_test(transport_env_test SOURCES transport_env_test.cpp LIBS casrl::transport)
+casrl_add_test(transport_handshake_tracker_test SOURCES transport_handshake_tracker_test.cpp LIBS casrl::transport)
 casrl_add_test(core_subprocess_test SOURCES core_subprocess_test.cpp LIBS casrl::core)
 casrl_add_test(policy_test SOURCES policy_test.cpp LIBS casrl_policy_core)
 casrl_add_test(security_pki_test SOURCES security_pki_test.cpp LIBS casrl::security casrl::transport)
