@@ -42,7 +42,8 @@ TEST_CASE("robot processes over DDS reproduce the in-process run bit for bit", "
     const fs::path out = dir / (scenario + ".out");
     const fs::path svg_dir = dir / scenario;
     const int code = run("robots --scenario " + scenario + " --policy " + policy + " --domain " +
-                             std::to_string(kDomainBase + 40 + k++) + " --svg " + svg_dir.string(),
+                             std::to_string(kDomainBase + 40 + k++) + " --svg " + svg_dir.string() +
+                             " --connect-timeout " + std::to_string(60 * casrl::testing::kSlowdown),
                          out);
     INFO(slurp(out));
     REQUIRE(code == 0);

@@ -54,6 +54,7 @@ struct RobotsArgs {
   int domain = -1;
   bool external_server = false;
   double timeout_s = 30;
+  double connect_timeout_s = 60;  // robots and world joining over DDS (sanitizer builds need longer)
   transport::SecureOption secure;  // world: robots-world; robot K: robot-K; the server it starts: policy-server
 };
 
@@ -213,7 +214,9 @@ int run_robot(const RobotsArgs& a, int domain) {
   // re-create, so a robot not connected to the server and the world after 10 s re-creates its whole link (a new
   // GUID gets a new handshake). Nothing is exchanged before the world sees every robot, so nothing is lost.
   std::unique_ptr<Link> link;
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  const auto give_up =
+      std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                             std::chrono::duration<double>(a.connect_timeout_s));
   for (int attempt = 0; !stop.load(); ++attempt) {
     link.reset();
     link = std::make_unique<Link>(domain, a.id, n, on_odom);
@@ -223,10 +226,10 @@ int run_robot(const RobotsArgs& a, int domain) {
     if (stop.load()) break;
     if (std::chrono::steady_clock::now() >= give_up) {
       if (!link->client.server_matched()) {
-        throw Error(std::string("no policy server answered on the DDS domain within 60 s") +
+        throw Error(fmt::format("no policy server answered on the DDS domain within {:.0f} s", a.connect_timeout_s) +
                     (a.secure.enabled() ? "" : " (a secured policy server is invisible without --secure DIR)"));
       }
-      throw Error("the world did not connect within 60 s");
+      throw Error(fmt::format("the world did not connect within {:.0f} s", a.connect_timeout_s));
     }
     spdlog::warn("robot {}: not connected to the policy server and the world after {:.0f} s (DDS-Security handshake "
                  "stuck?); re-creating its participant (attempt {})",
@@ -327,7 +330,8 @@ void run_world(const RobotsArgs& a, int domain) {
   for (int k = 0; k < n; ++k) {
     std::vector<std::string> args = {self.string(), "robots",    "--role",  "robot",    "--id",
                                      std::to_string(k), "--scenario", a.scenario, "--domain", d,
-                                     "--timeout",       fmt::format("{}", a.timeout_s)};
+                                     "--timeout",       fmt::format("{}", a.timeout_s),
+                                     "--connect-timeout", fmt::format("{}", a.connect_timeout_s)};
     args.insert(args.end(), sec_args.begin(), sec_args.end());
     procs.push_back(std::make_unique<Subprocess>(args, fs::path(a.svg_dir) / fmt::format("robots-robot{}.log", k)));
   }
@@ -339,7 +343,10 @@ void run_world(const RobotsArgs& a, int domain) {
   try {
     transport::Participant p({domain}, "casrl-robots-world");
     RemoteRobots robots(p, n, a.timeout_s, stop);
-    if (!robots.wait_connected(60)) throw Error("the robot processes did not connect within 60 s (see robots-*.log)");
+    if (!robots.wait_connected(a.connect_timeout_s)) {
+      throw Error(fmt::format("the robot processes did not connect within {:.0f} s (see robots-*.log)",
+                              a.connect_timeout_s));
+    }
     spdlog::info("{} robots connected on DDS domain {}; running {}", n, domain, a.scenario);
     eval::Trajectory traj;
     const eval::CaseRecord rec = eval::run_case(tc, robots, eval::Protocol::kTable1, &traj);
@@ -368,6 +375,10 @@ void add_robots_command(CLI::App& app) {
   sub->add_option("--domain", a->domain, "DDS domain (default $CASRL_DOMAIN, else 0)");
   sub->add_flag("--external-server", a->external_server, "Use a policy server already running on the domain");
   sub->add_option("--timeout", a->timeout_s, "Seconds to wait for a robot or the server per step")->capture_default_str();
+  sub->add_option("--connect-timeout", a->connect_timeout_s,
+                  "Seconds for the robots, the world and the policy server to find each other over DDS")
+      ->check(CLI::Range(1.0, 3600.0))
+      ->capture_default_str();
   sub->add_option("--role", a->role, "world (default) | robot (started by the world)");
   sub->add_option("--id", a->id, "Robot index (--role robot)");
   a->secure.add(*sub);
