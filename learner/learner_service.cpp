@@ -572,10 +572,12 @@ std::uint32_t LearnerService::prefetch() const {
 }
 
 void LearnerService::publish_weights() {
+  // The intake accepts the version before any worker can have it: a worker on a fast link can act on new weights
+  // and send its first batch before write() returns here, and that batch was counted as an unknown version.
+  intake_.set_published(s_.update);
   if (!weights_.publish(s_.update, s_.core->actor().params(), s_.core->critic().params(), quota(), prefetch())) {
     spdlog::warn("weights v{} were not accepted by DDS", s_.update);
   }
-  intake_.set_published(s_.update);
 }
 
 void LearnerService::publish_stats() {

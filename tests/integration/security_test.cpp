@@ -15,7 +15,9 @@
 #include "../support/fleet.h"
 #include "config/checkpoint.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "security/pki.h"
+#include "qos_profiles.h"
 
 using casrl::testing::Fleet;
 namespace fs = std::filesystem;
@@ -287,6 +289,27 @@ TEST_CASE("outsiders and a worker's credentials beyond its grant read nothing an
 // CASRL_SECURE_START_RUNS (default 3) starts; docs/security.md reports a 20-run session. Under TSan the tsan test
 // preset raises the watchdog's bound (CASRL_HANDSHAKE_TIMEOUT_S): slow handshakes are not stuck ones.
 TEST_CASE("1 learner and 8 secured workers started together always reach full match", "[security]") {
+  // Under TSan, 10 starved processes on 2 cores miss 3 s leases, and a lease that expires during a handshake can
+  // deadlock Fast DDS 2.9.1 itself (eProsima/Fast-DDS#6502, docs/tsan-fullmatch-deadlock-2026-12-18.txt). This
+  // test is about handshakes, not leases: a slowed build gets the same profiles with a 10x lease, in this process
+  // (before its first participant) and in every process it starts.
+  struct TempFile {
+    fs::path path;
+    ~TempFile() {
+      std::error_code ec;
+      fs::remove(path, ec);
+    }
+  } qos_file{fs::temp_directory_path() / ("casrl-fullmatch-qos-" + std::to_string(::getpid()) + ".xml")};
+  if (casrl::testing::kSlowdown > 1) {
+    const std::string lease = "<leaseDuration><sec>3</sec>";
+    std::string xml = casrl::wire::kQosProfilesXml;
+    REQUIRE(xml.find(lease) != std::string::npos);
+    for (std::size_t at; (at = xml.find(lease)) != std::string::npos;) {
+      xml.replace(at, lease.size(), "<leaseDuration><sec>" + std::to_string(3 * casrl::testing::kSlowdown) + "</sec>");
+    }
+    casrl::write_file_atomic(qos_file.path, xml);
+    ::setenv("CASRL_QOS_FILE", qos_file.path.c_str(), 1);
+  }
   const char* env = std::getenv("CASRL_SECURE_START_RUNS");
   const int runs = env != nullptr ? std::max(1, std::atoi(env)) : 3;
   Creds c("start", 8);
