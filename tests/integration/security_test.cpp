@@ -293,9 +293,10 @@ TEST_CASE("1 learner and 8 secured workers started together always reach full ma
   // deadlock Fast DDS 2.9.1 itself (eProsima/Fast-DDS#6502, docs/tsan-fullmatch-deadlock-2026-12-18.txt). This
   // test is about handshakes, not leases: a slowed build gets the same profiles with a 10x lease, in this process
   // (before its first participant) and in every process it starts.
-  struct TempFile {
+  struct TempFile {  // also unsets the variable: later test cases in this process must not inherit a deleted file
     fs::path path;
     ~TempFile() {
+      if (casrl::testing::kSlowdown > 1) ::unsetenv("CASRL_QOS_FILE");
       std::error_code ec;
       fs::remove(path, ec);
     }
