@@ -439,7 +439,7 @@ std::string build_commit(const std::string& commit, const fs::path& dir) {
                "-DCASRL_BUILD_BENCH=OFF", "-G", "Unix Makefiles"},
               dir / "configure.log");
   run_checked({"flock", "/tmp/casrl-build.lock", "cmake", "--build", (checkout / "build").string(), "-j2", "--target",
-               "casrl"},
+               "casrl_cli"},  // the CLI's target; its file is named casrl
               dir / "build.log");
   return (checkout / "build" / "tools" / "cli" / "casrl").string();
 }
