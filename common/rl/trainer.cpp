@@ -179,6 +179,12 @@ TrainSummary Trainer::run() {
   spdlog::info("configuration (hash {}):\n{}", config::hash_string(config::config_hash(m.cfg)), config::to_text(m.cfg));
   const Checkpointer checkpointer(ckpt, m.cfg.checkpoint_every());
   checkpointer.remove_partial_writes();
+  std::unique_ptr<ValidationSelector> selector;
+  if (!m.opt.select.val_dir.empty()) {
+    selector = std::make_unique<ValidationSelector>(m.opt.select, m.opt.run_dir, m.cfg.threads(),
+                                                    m.opt.resume ? std::optional<std::int64_t>(m.s.update)
+                                                                 : std::nullopt);
+  }
   // Opened at the first row: its spike_<layer> columns come from the first update's statistics.
   std::unique_ptr<config::CsvLog> log;
   const std::int64_t resumed_at = m.s.update;  // rows of later updates in the log are about to be redone
@@ -274,7 +280,13 @@ TrainSummary Trainer::run() {
                                    std::isnan(eval_goal) ? std::string() : fmt::format(" | eval goal {:.2f}", eval_goal),
                                    time_left));
     }
-    if (checkpointer.due(m.s.update)) m.save_checkpoint(checkpointer, seconds_since(t0));
+    // A selection row is always behind a checkpoint of its update, so a resume never redoes a selected update.
+    const bool select_now = selector && selector->due(m.s.update);
+    if (checkpointer.due(m.s.update) || select_now) m.save_checkpoint(checkpointer, seconds_since(t0));
+    if (select_now) {
+      const ValidationScore vs = selector->evaluate(m.s.core->actor(), m.cfg, m.s.update, m.s.stats.samples());
+      if (vs.best) m.save_checkpoint(Checkpointer(selector->best_path(), 0), seconds_since(t0));
+    }
   }
   log.reset();
   if (eval_eps > 0) {

@@ -11,6 +11,7 @@
 
 #include "config/casrl.pb.h"
 #include "rl/rollout.h"
+#include "rl/selection.h"
 #include "rl/session.h"
 
 namespace casrl::rl {
@@ -23,6 +24,9 @@ struct TrainOptions {
   // Start a new run from another run's checkpoint: its networks, Adam moments, update counter and statistics,
   // with this run's configuration (the method may change: A/B runs from one model). Episodes start afresh.
   std::filesystem::path init_from;
+  // Validation-set selection: every select.every updates, score the actor on select.val_dir and keep the best
+  // as RUN/best.ckpt (rl/selection.h).
+  SelectionOptions select;
   bool progress = true;
   std::atomic<bool>* stop = nullptr;  // set asynchronously to stop after the current update (checkpoint written)
 };

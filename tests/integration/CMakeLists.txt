@@ -6,6 +6,8 @@ casrl_add_test(train_test SOURCES train_test.cpp LIBS casrl::rl LABELS integrati
 casrl_add_test(train_compat_test SOURCES train_compat_test.cpp LIBS casrl::rl LABELS integration)
 casrl_add_test(cli_train_test SOURCES cli_train_test.cpp LABELS integration)
 add_dependencies(cli_train_test casrl_cli)
+casrl_add_test(train_selection_test SOURCES train_selection_test.cpp LABELS integration)
+add_dependencies(train_selection_test casrl_cli)
 casrl_add_test(model_regression_test SOURCES model_regression_test.cpp LIBS casrl::rl casrl::eval LABELS integration)
 # Learner + worker processes over DDS on this machine (fault injection, restarts, scenario commands).
 casrl_add_test(fleet_test SOURCES fleet_test.cpp LIBS casrl::transport casrl::config casrl::core
