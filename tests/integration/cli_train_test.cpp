@@ -10,26 +10,16 @@
 #include <sstream>
 #include <string>
 
+#include "../support/cli.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kCli = std::string(CASRL_BINARY_DIR) + "/tools/cli/casrl";
+const std::string& kCli = casrl::testing::cli_path();
 
-struct Result {
-  int code;
-  std::string output;
-};
-
-Result run(const std::string& args) {
-  FILE* p = ::popen((kCli + " " + args + " 2>&1").c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int status = ::pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = casrl::testing::CliResult;
+Result run(const std::string& args) { return casrl::testing::run_cli(args); }
 
 std::string slurp(const fs::path& p) {
   std::stringstream ss;

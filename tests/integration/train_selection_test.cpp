@@ -1,10 +1,8 @@
 // `casrl train --select-on DIR`: validation scores logged, best.ckpt kept, the score reproduced by `casrl eval`,
 // resume carrying the best over, and the refusals that keep a run folder's selection from being mixed up.
 #include <catch2/catch.hpp>
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -13,49 +11,25 @@
 #include <string>
 #include <vector>
 
+#include "../support/cli.h"
+#include "../support/csv_table.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kCli = std::string(CASRL_BINARY_DIR) + "/tools/cli/casrl";
 const fs::path kModel = fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt";
 
-struct Result {
-  int code;
-  std::string output;
-};
-
-Result run(const std::string& args) {
-  FILE* p = ::popen((kCli + " " + args + " 2>&1").c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int status = ::pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = casrl::testing::CliResult;
+Result run(const std::string& args) { return casrl::testing::run_cli(args); }
 
 using Row = std::map<std::string, std::string>;
 
 std::vector<Row> read_csv(const fs::path& p) {
-  std::ifstream in(p);
-  std::string line;
-  std::vector<std::string> header;
-  std::vector<Row> rows;
-  auto split = [](const std::string& s) {
-    std::vector<std::string> out;
-    std::stringstream ss(s);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) out.push_back(cell);
-    return out;
-  };
-  if (std::getline(in, line)) header = split(line);
-  while (std::getline(in, line)) {
-    const auto cells = split(line);
-    REQUIRE(cells.size() == header.size());
-    Row r;
-    for (std::size_t i = 0; i < cells.size(); ++i) r[header[i]] = cells[i];
-    rows.push_back(r);
+  const casrl::testing::CsvTable t(p.string());
+  std::vector<Row> rows(t.size());
+  for (std::size_t r = 0; r < t.size(); ++r) {
+    for (const std::string& c : t.header()) rows[r][c] = t.cell(r, c);
   }
   return rows;
 }
