@@ -6,6 +6,7 @@
 // earlier one of the run.
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <vector>
 

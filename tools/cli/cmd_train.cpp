@@ -33,7 +33,7 @@ struct TrainArgs {
   bool resume = false;
   std::string init_from;
   std::string select_on;
-  std::int64_t select_every = 200;
+  rl::SelectionOptions select;  // its `every` default is the option's
 };
 
 void run_train(const TrainArgs& a) {
@@ -44,8 +44,8 @@ void run_train(const TrainArgs& a) {
   opt.minutes = a.minutes;
   opt.resume = a.resume;
   opt.init_from = a.init_from;
+  opt.select = a.select;
   opt.select.val_dir = a.select_on;
-  opt.select.every = a.select_every;
   // Ctrl-C / SIGTERM / SIGHUP: finish the current update, write the checkpoint, exit cleanly.
   std::atomic<bool>& stop = install_stop_handlers();
   opt.stop = &stop;
@@ -80,7 +80,7 @@ void add_train_command(CLI::App& app) {
                   "Validation set (a casrl testcases folder, never the 500-case sets): every --select-every updates "
                   "score the policy on it (sum over N of %fail, table1) and keep the best as RUN_DIR/best.ckpt")
       ->check(CLI::ExistingDirectory);
-  sub->add_option("--select-every", args->select_every, "Updates between validation scores")->capture_default_str();
+  sub->add_option("--select-every", args->select.every, "Updates between validation scores")->capture_default_str();
   sub->callback([args] { run_train(*args); });
 }
 
