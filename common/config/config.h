@@ -54,6 +54,9 @@ int max_agents_at(const TrainConfig& cfg, std::int64_t update);
 // FNV-1a 64 over the deterministic serialization of everything that changes the math: excludes preset (a label),
 // updates, checkpoint_every, threads, eval_episodes and eval_every.
 std::uint64_t config_hash(const TrainConfig& cfg);
+// The differences of two configurations in what config_hash covers, one "modified: ppo.lr[3].value: 2e-05 -> 1e-05"
+// entry per field, joined by "; " (empty: the same method).
+std::string method_difference(const TrainConfig& a, const TrainConfig& b);
 std::string hash_string(std::uint64_t hash);  // 16 hex digits
 
 }  // namespace casrl::config

@@ -116,7 +116,10 @@ config::Checkpoint LearnerCore::checkpoint(std::int64_t update, const config::Ru
 config::TrainConfig resume_config(const config::Checkpoint& ck, const config::TrainConfig& invoked,
                                   const std::string& source) {
   if (config::config_hash(ck.config()) != config::config_hash(invoked)) {
-    spdlog::warn("resuming with the configuration stored in {} (it differs from the command line's)", source);
+    // Name what is ignored: a --set meant for an A/B arm must not pass unnoticed.
+    spdlog::warn("resuming with the configuration stored in {}; the command line's differs and is ignored "
+                 "(--resume keeps the stored method; --init-from starts a new run with a new one): {}",
+                 source, config::method_difference(ck.config(), invoked));
   }
   config::TrainConfig c = ck.config();
   // Run-length settings may change on resume; the method may not.

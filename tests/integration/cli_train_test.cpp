@@ -59,8 +59,12 @@ TEST_CASE("train, inspect, plot and evaluate a checkpoint", "[cli][train]") {
   const std::string before = slurp(dir / "checkpoint.ckpt");
   CHECK(run("train --preset tiny --updates 4 --run-dir " + dir.string()).code == 2);
   CHECK(slurp(dir / "checkpoint.ckpt") == before);
-  // --resume continues from it.
-  CHECK(run("train --preset tiny --updates 6 --resume --run-dir " + dir.string()).code == 0);
+  // --resume continues from it, with the stored method: a --set that would change it is named and ignored.
+  const Result resumed = run("train --preset tiny --updates 6 --resume --run-dir " + dir.string() + " --set ppo.epochs=3");
+  INFO(resumed.output);
+  CHECK(resumed.code == 0);
+  CHECK(resumed.output.find("differs and is ignored") != std::string::npos);
+  CHECK(resumed.output.find("modified: ppo.epochs: 4 -> 3") != std::string::npos);
   // Resuming at or past the run's length trains nothing and says how to continue; the checkpoint stays.
   const std::string at6 = slurp(dir / "checkpoint.ckpt");
   const Result done = run("train --preset tiny --updates 5 --resume --run-dir " + dir.string());

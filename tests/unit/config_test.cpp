@@ -300,6 +300,20 @@ TEST_CASE("config: config hash ignores bookkeeping fields only", "[config]") {
   CHECK(cfg::hash_string(0x1234).size() == 16);
 }
 
+TEST_CASE("config: method_difference names the changed keys of the method and nothing else", "[config]") {
+  const auto c = cfg::preset("cpu");
+  auto d = c;
+  d.set_updates(100000);
+  d.set_threads(1);
+  CHECK(cfg::method_difference(c, d).empty());  // run length and threads are not the method
+  cfg::apply_override(d, "ppo.lr=0:3e-4,3000:1e-4,7380:2e-5,17800:1e-5");
+  cfg::apply_override(d, "ppo.epochs=4");
+  const std::string diff = cfg::method_difference(c, d);
+  CHECK_THAT(diff, Contains("ppo.lr") && Contains("ppo.epochs") && Contains("10") && Contains("4"));
+  CHECK_THAT(diff, !Contains("threads") && !Contains("updates"));
+  CHECK(diff.find('\n') == std::string::npos);  // one log line
+}
+
 TEST_CASE("config: the network library's cpu widths are the training preset's", "[config]") {
   const auto t = cfg::preset("cpu");
   const casrl::snn::ActorConfig a = cfg::actor_config(t);
