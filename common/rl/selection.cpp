@@ -30,6 +30,16 @@ void fnv1a(std::uint32_t& h, const std::string& bytes) {
   }
 }
 
+// Whether a log holds a row beyond its header (a run stopped before its first score leaves only the header).
+bool has_rows(const fs::path& p) {
+  if (!fs::exists(p)) return false;
+  std::ifstream in(p);
+  std::string line;
+  int lines = 0;
+  while (lines < 2 && std::getline(in, line)) lines += line.empty() ? 0 : 1;
+  return lines >= 2;
+}
+
 std::string column_for(int n) { return fmt::format("fail_{:02d}", n); }
 
 std::vector<std::string> log_columns(const std::vector<int>& ns) {
@@ -76,7 +86,7 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
 
   const fs::path log_path = run_dir_ / kLogName;
   const fs::path best_path = run_dir_ / kBestName;
-  if (resumed_at_ && fs::exists(log_path) && fs::file_size(log_path) > 0) {
+  if (resumed_at_ && has_rows(log_path)) {
     const config::TrainLog prior = config::read_train_log(log_path);
     const int c_update = prior.column("update"), c_set = prior.column("set_id"), c_sum = prior.column("sum");
     if (c_update < 0 || c_set < 0 || c_sum < 0) {
@@ -106,7 +116,7 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
       }
     }
   }
-  if (!resumed_at_ && fs::exists(log_path) && fs::file_size(log_path) > 0) {
+  if (!resumed_at_ && has_rows(log_path)) {
     throw UsageError("run folder " + run_dir_.string() + " already holds " + kLogName +
                      "; use --resume or another --run-dir");
   }

@@ -126,4 +126,19 @@ TEST_CASE("train --select-on keeps the best validation checkpoint and eval repro
   CHECK(none.code != 0);
   CHECK(none.output.find("holds no agents_NN.csv") != std::string::npos);
   CHECK_FALSE(fs::exists(run2.path / "checkpoint.ckpt"));
+
+  // Stopped before its first score (only the log's header written), the run resumes and scores later.
+  const Dir run3("casrl_sel_run3_");
+  const std::string tiny = "train --preset tiny --run-dir " + run3.path.string() + " --select-on " + val.path.string() +
+                           " --select-every 4 ";
+  REQUIRE(run(tiny + "--updates 2").code == 0);
+  CHECK(read_csv(run3.path / "selection.csv").empty());
+  const Result later = run(tiny + "--updates 4 --resume");
+  INFO(later.output);
+  REQUIRE(later.code == 0);
+  const auto rows3 = read_csv(run3.path / "selection.csv");
+  REQUIRE(rows3.size() == 1);
+  CHECK(rows3[0].at("update") == "4");
+  CHECK(rows3[0].at("best") == "1");
+  CHECK(fs::exists(run3.path / "best.ckpt"));
 }
