@@ -53,7 +53,7 @@ std::vector<std::string> log_columns(const std::vector<int>& ns) {
 
 ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::path& run_dir, int threads,
                                        std::optional<std::int64_t> resumed_at)
-    : opt_(opt), run_dir_(run_dir), threads_(std::max(1, threads)), resumed_at_(resumed_at) {
+    : opt_(opt), run_dir_(run_dir), threads_(std::max(1, threads)) {
   if (opt_.every < 1) throw UsageError(fmt::format("--select-every must be at least 1, got {}", opt_.every));
   if (!fs::is_directory(opt_.val_dir)) {
     throw InputError("--select-on: " + opt_.val_dir.string() + " is not a folder (make one with casrl testcases)");
@@ -86,7 +86,7 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
 
   const fs::path log_path = run_dir_ / kLogName;
   const fs::path best_path = run_dir_ / kBestName;
-  if (resumed_at_ && has_rows(log_path)) {
+  if (resumed_at && has_rows(log_path)) {
     const config::TrainLog prior = config::read_train_log(log_path);
     const int c_update = prior.column("update"), c_set = prior.column("set_id"), c_sum = prior.column("sum");
     if (c_update < 0 || c_set < 0 || c_sum < 0) {
@@ -100,7 +100,7 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
                                      log_path.string(), id, opt_.val_dir.string(), set_id_, kLogName, kBestName));
       }
       const auto u = static_cast<std::int64_t>(row[static_cast<std::size_t>(c_update)]);
-      if (u > *resumed_at_) continue;  // after the checkpoint: about to be redone (CsvLog sets it aside)
+      if (u > *resumed_at) continue;  // after the checkpoint: about to be redone (CsvLog sets it aside)
       const double sum = row[static_cast<std::size_t>(c_sum)];
       if (!best_ || sum < best_->sum) {
         ValidationScore s;
@@ -116,7 +116,7 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
       }
     }
   }
-  if (!resumed_at_ && has_rows(log_path)) {
+  if (!resumed_at && has_rows(log_path)) {
     throw UsageError("run folder " + run_dir_.string() + " already holds " + kLogName +
                      "; use --resume or another --run-dir");
   }
@@ -128,21 +128,15 @@ ValidationSelector::ValidationSelector(const SelectionOptions& opt, const fs::pa
     spdlog::info("selection on {} (set_id {}): best so far {:.1f} at update {}", opt_.val_dir.string(), set_id_,
                  best_->sum, best_->update);
   }
-  log_ = std::make_unique<config::CsvLog>(log_path, log_columns(ns_), resumed_at_.has_value(), resumed_at_);
+  log_ = std::make_unique<config::CsvLog>(log_path, log_columns(ns_), resumed_at.has_value(), resumed_at);
 }
 
 ValidationSelector::~ValidationSelector() = default;
 
 ValidationScore ValidationSelector::evaluate(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg,
                                              std::int64_t update, std::int64_t samples) {
-  // Each thread acts with its own copy of the actor (its caches are not shared), exactly as `casrl eval
-  // --policy ckpt:` does with a loaded checkpoint.
-  const eval::PolicyFactory factory = [&]() -> std::unique_ptr<sim::Policy> {
-    auto copy = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
-    copy->params().copy_values_from(actor.params());
-    copy->params_changed();
-    return std::make_unique<SnnPolicy>(std::move(copy), SnnPolicyOptions{});
-  };
+  // Each thread acts with its own copy of the actor, exactly as `casrl eval --policy ckpt:` does.
+  const eval::PolicyFactory factory = [&] { return make_eval_policy(actor, cfg); };
   ValidationScore s;
   s.update = update;
   s.n_agents = ns_;

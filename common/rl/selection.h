@@ -65,7 +65,6 @@ class ValidationSelector {
   std::uint32_t set_id_ = 0;
   std::optional<ValidationScore> best_;
   std::unique_ptr<config::CsvLog> log_;
-  std::optional<std::int64_t> resumed_at_;
 };
 
 }  // namespace casrl::rl

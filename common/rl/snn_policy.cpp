@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "config/config.h"
 #include "snn/ppo.h"
 
 namespace casrl::rl {
@@ -30,6 +31,13 @@ void SnnPolicy::decide(const sim::World& world, std::span<const int> agents, std
     const int a = opt_.greedy ? snn::argmax(row, k) : snn::sample_categorical(&probs[r * static_cast<std::size_t>(k)], k, rng_);
     actions[r] = sim::action_from_id(a, world.agent(agents[r]).pref_speed_mps);
   }
+}
+
+std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg) {
+  auto copy = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
+  copy->params().copy_values_from(actor.params());
+  copy->params_changed();
+  return std::make_unique<SnnPolicy>(std::move(copy), SnnPolicyOptions{});
 }
 
 }  // namespace casrl::rl

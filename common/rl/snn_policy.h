@@ -3,6 +3,7 @@
 // the actor's fast inference path gives the logits; actions are arg-max (evaluation) or sampled.
 #include <memory>
 
+#include "config/casrl.pb.h"
 #include "core/rng.h"
 #include "rl/batch_builder.h"
 #include "sim/observation.h"
@@ -39,5 +40,10 @@ class SnnPolicy final : public sim::Policy {
   sim::RawObservation raw_;
   sim::NetInput in_;
 };
+
+// An evaluation policy (greedy, evaluation normalisation, every other agent observed) that acts with its own copy
+// of `actor` (built from `cfg`'s architecture): one per evaluation thread, for `casrl eval --policy ckpt:` and the
+// validation selection of `casrl train --select-on`.
+std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg);
 
 }  // namespace casrl::rl

@@ -44,13 +44,7 @@ eval::PolicyFactory make_policy_factory(const std::string& spec) {
   if (spec.rfind("ckpt:", 0) != 0) return eval::policy_factory(spec);
   auto loaded = std::make_shared<rl::LoadedActor>(rl::load_actor(spec.substr(5)));
   spdlog::info("policy {}: {} actor from update {}", spec, loaded->config.actor().encoder(), loaded->update);
-  return [loaded]() -> std::unique_ptr<sim::Policy> {
-    auto actor = snn::make_actor<float>(loaded->config.actor().encoder(), config::actor_config(loaded->config));
-    actor->params().copy_values_from(loaded->actor->params());
-    actor->params_changed();
-    rl::SnnPolicyOptions po;  // greedy, evaluation normalisation, every other agent observed
-    return std::make_unique<rl::SnnPolicy>(std::move(actor), po);
-  };
+  return [loaded] { return rl::make_eval_policy(*loaded->actor, loaded->config); };
 }
 
 std::string policy_file_label(const std::string& spec) {
