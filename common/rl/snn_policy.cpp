@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "config/config.h"
+#include "snn/params.h"
 #include "snn/ppo.h"
 
 namespace casrl::rl {
@@ -12,6 +13,19 @@ SnnPolicy::SnnPolicy(snn::ActorNet<float>& actor, const SnnPolicyOptions& opt)
 
 SnnPolicy::SnnPolicy(std::unique_ptr<snn::ActorNet<float>> actor, const SnnPolicyOptions& opt)
     : owned_(std::move(actor)), actor_(owned_.get()), opt_(opt), rng_(opt.seed) {}
+
+std::uint64_t start_key(const sim::World& world) {
+  std::uint64_t h = snn::fnv1a64(nullptr, 0);
+  for (const sim::Agent& a : world.agents()) {
+    const double v[] = {a.px, a.py, a.gx, a.gy, a.radius_m, a.pref_speed_mps};
+    h = snn::fnv1a64(v, sizeof v, h);
+  }
+  return h;
+}
+
+void SnnPolicy::reset(const sim::World& world) {
+  if (!opt_.greedy) rng_ = make_stream(opt_.seed, {start_key(world)});
+}
 
 void SnnPolicy::decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) {
   builder_.clear();
@@ -33,11 +47,12 @@ void SnnPolicy::decide(const sim::World& world, std::span<const int> agents, std
   }
 }
 
-std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg) {
+std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg,
+                                              const SnnPolicyOptions& opt) {
   auto copy = snn::make_actor<float>(cfg.actor().encoder(), config::actor_config(cfg));
   copy->params().copy_values_from(actor.params());
   copy->params_changed();
-  return std::make_unique<SnnPolicy>(std::move(copy), SnnPolicyOptions{});
+  return std::make_unique<SnnPolicy>(std::move(copy), opt);
 }
 
 }  // namespace casrl::rl

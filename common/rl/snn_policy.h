@@ -16,7 +16,9 @@ struct SnnPolicyOptions {
   bool greedy = true;          // evaluation takes the arg-max (spec §2.2)
   int max_others = 0;          // observed others; 0: every other agent (unlimited sensing, evaluation)
   sim::NormPrecision norm = sim::NormPrecision::kEval;
-  std::uint64_t seed = 0;      // sampling stream when !greedy
+  // Sampling (!greedy): each episode draws from make_stream(seed, {key of its start}), so a case's actions do not
+  // depend on which thread or in which order it runs.
+  std::uint64_t seed = 0;
 };
 
 class SnnPolicy final : public sim::Policy {
@@ -27,6 +29,7 @@ class SnnPolicy final : public sim::Policy {
   SnnPolicy(std::unique_ptr<snn::ActorNet<float>> actor, const SnnPolicyOptions& opt);
 
   std::string name() const override { return "snn:" + actor_->encoder(); }
+  void reset(const sim::World& world) override;
   void decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) override;
 
  private:
@@ -41,9 +44,13 @@ class SnnPolicy final : public sim::Policy {
   sim::NetInput in_;
 };
 
-// An evaluation policy (greedy, evaluation normalisation, every other agent observed) that acts with its own copy
-// of `actor` (built from `cfg`'s architecture): one per evaluation thread, for `casrl eval --policy ckpt:` and the
-// validation selection of `casrl train --select-on`.
-std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg);
+// An evaluation policy (by default greedy, evaluation normalisation, every other agent observed) that acts with
+// its own copy of `actor` (built from `cfg`'s architecture): one per evaluation thread, for `casrl eval --policy
+// ckpt:` and the validation selection of `casrl train --select-on`.
+std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg,
+                                              const SnnPolicyOptions& opt = {});
+
+// A key of an episode's start (every agent's position, goal, radius and speed), for per-episode streams.
+std::uint64_t start_key(const sim::World& world);
 
 }  // namespace casrl::rl

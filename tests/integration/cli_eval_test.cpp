@@ -112,6 +112,48 @@ TEST_CASE("an output path that is not a writable folder is an output error", "[c
   fs::remove_all(out);
 }
 
+TEST_CASE("sampled actions of a checkpoint are labelled apart from greedy ones and need a learned policy",
+          "[cli][eval]") {
+  const fs::path out = fresh_dir("sampled");
+  const fs::path tc = out / "tc";
+  fs::create_directories(tc);
+  // The first 20 cases of the N = 2 set: enough to run, quick to evaluate.
+  {
+    std::ifstream in(kShared / "data/testcases/agents_02.csv");
+    std::ofstream o(tc / "agents_02.csv");
+    std::string line;
+    for (int i = 0; i < 41 && std::getline(in, line); ++i) o << line << "\n";
+  }
+  const std::string model = std::string(CASRL_SOURCE_DIR) + "/models/casrl-cpu.ckpt";
+  const std::string base = "eval --policy ckpt:" + model + " --agents 2 --threads 1 --testcases " + tc.string() +
+                           " --out " + out.string();
+  const Result g = run(base);
+  INFO(g.output);
+  REQUIRE(g.code == 0);
+  const Result s = run(base + " --actions sampled --seed 7");
+  INFO(s.output);
+  REQUIRE(s.code == 0);
+  CHECK(s.output.find("(sampled actions, seed 7)") != std::string::npos);
+  CHECK(fs::exists(out / "ckpt_casrl-cpu_agents_02.csv"));
+  CHECK(fs::exists(out / "ckpt_casrl-cpu_sampled_s7_agents_02.csv"));
+  CHECK(fs::exists(out / "ckpt_casrl-cpu_sampled_s7_table1_summary.csv"));
+  CHECK(count_lines(out / "ckpt_casrl-cpu_sampled_s7_agents_02.csv") == 21);
+  // The same seed gives the same file, byte for byte.
+  std::stringstream first, again;
+  first << std::ifstream(out / "ckpt_casrl-cpu_sampled_s7_agents_02.csv").rdbuf();
+  REQUIRE(run(base + " --actions sampled --seed 7").code == 0);
+  again << std::ifstream(out / "ckpt_casrl-cpu_sampled_s7_agents_02.csv").rdbuf();
+  CHECK(first.str() == again.str());
+
+  const Result orca = run("eval --policy orca --agents 2 --actions sampled --out " + out.string());
+  CHECK(orca.code == 2);
+  CHECK(orca.output.find("--actions sampled needs a learned policy") != std::string::npos);
+  const Result bad = run(base + " --actions softmax");
+  CHECK(bad.code == 2);
+  CHECK(bad.output.find("--actions: expected greedy or sampled, got 'softmax'") != std::string::npos);
+  fs::remove_all(out);
+}
+
 TEST_CASE("bad protocol and bad agent lists are usage errors", "[cli][eval]") {
   CHECK(run("eval --protocol fast --agents 2 --out /tmp").code == 2);
   CHECK(run("eval --agents 2,x --out /tmp").code == 2);

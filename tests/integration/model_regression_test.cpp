@@ -4,7 +4,6 @@
 
 #include <filesystem>
 
-#include "config/config.h"
 #include "eval/harness.h"
 #include "rl/snn_policy.h"
 #include "rl/trainer.h"
@@ -16,13 +15,7 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
   const fs::path model = fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt";
   REQUIRE(fs::exists(model));
   const auto loaded = std::make_shared<casrl::rl::LoadedActor>(casrl::rl::load_actor(model));
-  ev::PolicyFactory factory = [loaded]() -> std::unique_ptr<casrl::sim::Policy> {
-    auto actor = casrl::snn::make_actor<float>(loaded->config.actor().encoder(),
-                                               casrl::config::actor_config(loaded->config));
-    actor->params().copy_values_from(loaded->actor->params());
-    actor->params_changed();
-    return std::make_unique<casrl::rl::SnnPolicy>(std::move(actor), casrl::rl::SnnPolicyOptions{});
-  };
+  ev::PolicyFactory factory = [loaded] { return casrl::rl::make_eval_policy(*loaded->actor, loaded->config); };
   struct Row {
     int n;
     int collisions, stuck, successes;

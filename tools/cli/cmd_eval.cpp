@@ -33,23 +33,40 @@ struct EvalArgs {
   std::string cases;
   std::string testcases;
   int threads = 0;
+  std::string actions = "greedy";
+  std::uint64_t seed = 1;
 };
+
+ActionChoice parse_actions(const EvalArgs& a) {
+  if (a.actions != "greedy" && a.actions != "sampled") {
+    throw UsageError("--actions: expected greedy or sampled, got '" + a.actions + "'");
+  }
+  return ActionChoice{a.actions == "sampled", a.seed};
+}
 
 
 
 }  // namespace
 
-// --policy: the scripted policies of the eval library, or ckpt:PATH (greedy learned policy, fast path).
-eval::PolicyFactory make_policy_factory(const std::string& spec) {
-  if (spec.rfind("ckpt:", 0) != 0) return eval::policy_factory(spec);
+// --policy: the scripted policies of the eval library, or ckpt:PATH (learned policy, fast path).
+eval::PolicyFactory make_policy_factory(const std::string& spec, const ActionChoice& choice) {
+  if (spec.rfind("ckpt:", 0) != 0) {
+    if (choice.sampled) throw UsageError("--actions sampled needs a learned policy (ckpt:PATH), not '" + spec + "'");
+    return eval::policy_factory(spec);
+  }
   auto loaded = std::make_shared<rl::LoadedActor>(rl::load_actor(spec.substr(5)));
-  spdlog::info("policy {}: {} actor from update {}", spec, loaded->config.actor().encoder(), loaded->update);
-  return [loaded] { return rl::make_eval_policy(*loaded->actor, loaded->config); };
+  spdlog::info("policy {}: {} actor from update {}, {} actions", spec, loaded->config.actor().encoder(),
+               loaded->update, choice.sampled ? fmt::format("sampled (seed {})", choice.seed) : "greedy");
+  rl::SnnPolicyOptions opt;
+  opt.greedy = !choice.sampled;
+  opt.seed = choice.seed;
+  return [loaded, opt] { return rl::make_eval_policy(*loaded->actor, loaded->config, opt); };
 }
 
-std::string policy_file_label(const std::string& spec) {
-  if (spec.rfind("ckpt:", 0) == 0) return "ckpt_" + fs::path(spec.substr(5)).stem().string();
-  return spec;
+std::string policy_file_label(const std::string& spec, const ActionChoice& choice) {
+  if (spec.rfind("ckpt:", 0) != 0) return spec;
+  const std::string label = "ckpt_" + fs::path(spec.substr(5)).stem().string();
+  return choice.sampled ? fmt::format("{}_sampled_s{}", label, choice.seed) : label;
 }
 
 namespace {
@@ -58,7 +75,8 @@ std::string fmt3(double v) { return std::isnan(v) ? "  n/a" : fmt::format("{:.3f
 
 void run_eval(const EvalArgs& a) {
   const eval::Protocol protocol = eval::parse_protocol(a.protocol);
-  const eval::PolicyFactory factory = make_policy_factory(a.policy);
+  const ActionChoice choice = parse_actions(a);
+  const eval::PolicyFactory factory = make_policy_factory(a.policy, choice);
   const std::vector<int> ns = parse_int_list(a.agents, "--agents");
   const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
   // Check everything before running anything: every N has its set, and the output folders are writable.
@@ -83,10 +101,11 @@ void run_eval(const EvalArgs& a) {
   ensure_writable_dir(a.out);
   if (!a.svg_dir.empty()) ensure_writable_dir(a.svg_dir);
 
-  const std::string label = policy_file_label(a.policy);
+  const std::string label = policy_file_label(a.policy, choice);
   const auto method = eval::paper_method_for_policy(a.policy);
-  std::string table = fmt::format("policy {} | protocol {} | 500-case sets from {}\n", a.policy, to_string(protocol),
-                                  tc_dir.string());
+  std::string table = fmt::format("policy {}{} | protocol {} | 500-case sets from {}\n", a.policy,
+                                  choice.sampled ? fmt::format(" (sampled actions, seed {})", choice.seed) : "",
+                                  to_string(protocol), tc_dir.string());
   table += "  N | %fail  = %coll  + %stuck | both | all-at-goal   | extra time p50 / p75 / p90 (s)\n";
   std::string summary = "n_agents,cases,pct_failures,pct_collisions,pct_stuck,both,all_at_goal,etg_p50,etg_p75,etg_p90\n";
   for (std::size_t si = 0; si < ns.size(); ++si) {
@@ -122,7 +141,7 @@ void run_eval(const EvalArgs& a) {
       eval::Trajectory traj;
       const eval::CaseRecord rec = eval::run_case(cases[static_cast<std::size_t>(c)], *policy, protocol, &traj);
       eval::SvgOptions so;
-      so.title = fmt::format("{} N={} case {}", a.policy, n, c);
+      so.title = fmt::format("{}{} N={} case {}", a.policy, choice.sampled ? " (sampled)" : "", n, c);
       const fs::path svg = fs::path(a.svg_dir) / fmt::format("{}_agents_{:02d}_case_{:03d}.svg", label, n, c);
       write_file_atomic(svg, eval::render_case_svg(traj, rec, so));
       spdlog::info("wrote {}", svg.string());
@@ -146,6 +165,10 @@ void add_eval_command(CLI::App& app) {
   sub->add_option("--cases", args->cases, "Comma-separated case indices to draw (with --svg)");
   sub->add_option("--testcases", args->testcases, "Folder holding agents_NN.csv (default: shared/data/testcases)");
   sub->add_option("--threads", args->threads, "Worker threads (0: one per core)")->capture_default_str();
+  sub->add_option("--actions", args->actions,
+                  "greedy (arg-max, Table I) | sampled (draws from the policy's probabilities; a diagnostic)")
+      ->capture_default_str();
+  sub->add_option("--seed", args->seed, "Seed of the sampled actions (one stream per case)")->capture_default_str();
   sub->callback([args] { run_eval(*args); });
 }
 

@@ -63,10 +63,18 @@ std::string find_system_exe(const std::string& name);
 // "2,3,4" -> {2, 3, 4}; UsageError naming `what` for an empty list or an item that is not a non-negative integer.
 std::vector<int> parse_int_list(const std::string& s, const char* what);
 
-// The --policy of eval / demo: "orca", "noncoop", "static" or "ckpt:PATH" (greedy learned policy).
-eval::PolicyFactory make_policy_factory(const std::string& spec);
-// File-name-safe label of a --policy: "orca", "ckpt:models/x.ckpt" -> "ckpt_x".
-std::string policy_file_label(const std::string& spec);
+// How a learned policy picks its action: the arg-max (spec §2.2, Table I; the default) or a draw from its
+// probabilities, one seeded stream per case (`casrl eval --actions sampled --seed S`, a diagnostic).
+struct ActionChoice {
+  bool sampled = false;
+  std::uint64_t seed = 1;
+};
+
+// The --policy of eval / demo: "orca", "noncoop", "static" or "ckpt:PATH" (learned policy, greedy unless
+// `choice.sampled`; a UsageError for sampled actions of a scripted policy).
+eval::PolicyFactory make_policy_factory(const std::string& spec, const ActionChoice& choice = {});
+// File-name-safe label of a --policy: "orca", "ckpt:models/x.ckpt" -> "ckpt_x", sampled -> "ckpt_x_sampled_s1".
+std::string policy_file_label(const std::string& spec, const ActionChoice& choice = {});
 
 // `casrl fleet submit` and `casrl fleet status` (cmd_fleet_submit.cpp), registered under `fleet`.
 void add_fleet_submit_commands(CLI::App& fleet);
