@@ -186,9 +186,10 @@ void BM_LearnerPpoStep(benchmark::State& state) {
   casrl::rl::PpoParams params;
   params.epochs = 1;
   casrl::rl::Learner learner(*actor, *critic, params, threads, "spikegtr_atf", acfg, "gtr_mean", ccfg);
-  learner.update(memory, 1e-4, rng);  // warm-up (caches sized)
+  const casrl::rl::UpdateRates rates{1e-4, 0.02};
+  learner.update(memory, rates, rng);  // warm-up (caches sized)
   for (auto _ : state) {
-    const auto stats = learner.update(memory, 1e-4, rng);
+    const auto stats = learner.update(memory, rates, rng);
     benchmark::DoNotOptimize(stats.total_loss);
   }
   state.counters["samples/s"] =

@@ -126,6 +126,12 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& what) 
                      " is newer than this build supports (" + std::to_string(kCheckpointSchemaVersion) +
                      "); use a newer casrl");
   }
+  if (c.schema_version() < 2 && c.has_config()) {
+    // Schema 1 wrote one coefficient, and proto3 does not store a 0: absent means 0.
+    PpoConfig* p = c.mutable_config()->mutable_ppo();
+    if (!p->has_entropy_coef() && p->entropy_size() == 0) p->set_entropy_coef(0.0);
+    fold_entropy_coef(*c.mutable_config());
+  }
   return c;
 }
 

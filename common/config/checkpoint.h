@@ -13,7 +13,10 @@
 
 namespace casrl::config {
 
-inline constexpr std::uint32_t kCheckpointSchemaVersion = 1;  // Checkpoint.schema_version this build writes
+// Checkpoint.schema_version this build writes. 2: the entropy coefficient is the schedule ppo.entropy (1 stored the
+// single ppo.entropy_coef, which decode_checkpoint folds into it; older builds refuse version 2 rather than read
+// the coefficient as 0).
+inline constexpr std::uint32_t kCheckpointSchemaVersion = 2;
 inline constexpr std::uint32_t kCheckpointEnvelopeVersion = 1;
 inline constexpr char kCheckpointMagic[8] = {'C', 'A', 'S', 'R', 'L', 'C', 'K', 'P'};
 

@@ -34,6 +34,10 @@ void merge_file(TrainConfig& base, const std::string& path);
 // "scenario.mix={learning: 1}". Throws UsageError for an unknown key or a value that does not parse.
 void apply_override(TrainConfig& cfg, const std::string& assignment);
 
+// A layer that sets the single ppo.entropy_coef (a file, --set ppo.entropy_coef=X, a checkpoint of schema 1) means
+// a constant coefficient: ppo.entropy becomes [{0, X}] and entropy_coef is cleared. Every layer applies it.
+void fold_entropy_coef(TrainConfig& cfg);
+
 // Throws UsageError naming the key, e.g. "ppo.gamma = 1.5 is out of range (0, 1]".
 void validate(const TrainConfig& cfg);
 

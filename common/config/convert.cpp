@@ -63,6 +63,16 @@ sim::WorldConfig world_config(const TrainConfig& cfg) {
   return c;
 }
 
+void fold_entropy_coef(TrainConfig& cfg) {
+  PpoConfig* p = cfg.mutable_ppo();
+  if (!p->has_entropy_coef()) return;
+  p->clear_entropy();
+  ScheduleStep* s = p->add_entropy();
+  s->set_from_update(0);
+  s->set_value(p->entropy_coef());
+  p->clear_entropy_coef();
+}
+
 double schedule_at(const pb::RepeatedPtrField<ScheduleStep>& steps, std::int64_t update) {
   if (steps.empty()) throw UsageError("empty schedule");
   double v = steps[0].value();

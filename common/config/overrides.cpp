@@ -186,6 +186,7 @@ void apply_override(TrainConfig& cfg, const std::string& assignment) {
   } else {
     set_scalar(*m, f, key, value);
   }
+  fold_entropy_coef(work);
   cfg = std::move(work);
 }
 

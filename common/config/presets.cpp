@@ -72,7 +72,7 @@ TrainConfig paper_preset() {
   p->set_gae_lambda(0.95);
   p->set_clip(0.2);
   p->set_value_coef(1.0);
-  p->set_entropy_coef(0.02);
+  set_schedule(p->mutable_entropy(), {{0, 0.02}});
   p->set_max_grad_norm(0.5);
   // Stage 1 steps down at 5000 / 10000 / 20000; stage 2 (from 25000) holds 2e-5.
   set_schedule(p->mutable_lr(), {{0, 2e-4}, {5000, 1e-4}, {10000, 5e-5}, {20000, 2e-5}, {25000, 2e-5}});

@@ -107,6 +107,8 @@ void print_message(const pb::Message& m, int indent, std::string& out) {
   for (int i = 0; i < d->field_count(); ++i) {
     const auto* f = d->field(i);
     const bool is_msg = f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE;
+    // An `optional` scalar prints only when set (ppo.entropy_coef, which every layer folds away).
+    if (!is_msg && f->has_presence() && !r->HasField(m, f)) continue;
     if (f->is_repeated()) {
       for (int k = 0; k < r->FieldSize(m, f); ++k) {
         if (is_msg && !has_message_fields(f->message_type())) {
@@ -173,6 +175,11 @@ using detail::parse_into;
 TrainConfig parse_text(const std::string& text, const std::string& source) {
   TrainConfig c;
   parse_into(c, text, source, /*merge=*/false);
+  if (c.ppo().has_entropy_coef() && c.ppo().entropy_size() > 0) {
+    throw UsageError(source + ": sets both ppo.entropy_coef and ppo.entropy; keep one (entropy_coef: X is entropy "
+                     "{ from_update: 0 value: X })");
+  }
+  fold_entropy_coef(c);
   return c;
 }
 
@@ -185,6 +192,7 @@ void merge_text(TrainConfig& base, const std::string& text, const std::string& s
   clear_repeated_set_in(parsed, merged);
   // Merging the text (not the parsed message) also applies fields set to their default value (0, false, "").
   parse_into(merged, text, source, /*merge=*/true);
+  fold_entropy_coef(merged);
   base = std::move(merged);
 }
 

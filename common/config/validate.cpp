@@ -118,7 +118,9 @@ void validate(const TrainConfig& c) {
   require_range("ppo.gae_lambda", p.gae_lambda(), 0, false, 1, false);
   require_range("ppo.clip", p.clip(), 0, true, kInf, true);
   require_range("ppo.value_coef", p.value_coef(), 0, false, kInf, true);
-  require_range("ppo.entropy_coef", p.entropy_coef(), 0, false, kInf, true);
+  if (p.has_entropy_coef()) {
+    throw UsageError("ppo.entropy_coef is set but was not folded into ppo.entropy (a bug: call fold_entropy_coef)");
+  }
   require_range("ppo.max_grad_norm", p.max_grad_norm(), 0, true, kInf, true);
   require_range("ppo.adam_beta1", p.adam_beta1(), 0, false, 1, true);
   require_range("ppo.adam_beta2", p.adam_beta2(), 0, false, 1, true);
@@ -126,6 +128,10 @@ void validate(const TrainConfig& c) {
   require_steps_ordered("ppo.lr", p.lr());
   for (int i = 0; i < p.lr_size(); ++i) {
     require_range("ppo.lr[" + std::to_string(i) + "].value", p.lr(i).value(), 0, true, kInf, true);
+  }
+  require_steps_ordered("ppo.entropy", p.entropy());
+  for (int i = 0; i < p.entropy_size(); ++i) {
+    require_range("ppo.entropy[" + std::to_string(i) + "].value", p.entropy(i).value(), 0, false, kInf, true);
   }
   require_steps_ordered("ppo.omega_g", p.omega_g());
   for (int i = 0; i < p.omega_g_size(); ++i) {

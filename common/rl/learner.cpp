@@ -58,7 +58,7 @@ std::vector<std::size_t> Learner::split_by_cost(const ReplayMemory& memory, cons
 
 void Learner::grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, const ReplayMemory& memory,
                         const std::vector<std::size_t>& idx, std::size_t begin, std::size_t end, std::size_t total,
-                        double adv_mean, double adv_std, UpdateStats& acc) {
+                        double adv_mean, double adv_std, double entropy_coef, UpdateStats& acc) {
   BatchBuilder bb;
   std::vector<int> actions;
   std::vector<float> old_logp, adv, ret;
@@ -75,7 +75,7 @@ void Learner::grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& criti
   std::vector<float> logits, value;
   actor.forward(batch, logits);
   critic.forward(batch, value);
-  snn::PpoCoefs coefs{p_.clip, p_.value_coef, p_.entropy_coef};
+  snn::PpoCoefs coefs{p_.clip, p_.value_coef, entropy_coef};
   snn::PpoResult<float> res = snn::ppo_objective(logits, actor.n_actions(), actions, old_logp, adv, ret, value, coefs);
   // ppo_objective averages over its own rows; weight this part by its share of the batch.
   const auto share = static_cast<float>(static_cast<double>(end - begin) / static_cast<double>(total));
@@ -99,7 +99,7 @@ void Learner::grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& criti
   acc.clip_frac += clipped / static_cast<double>(total);
 }
 
-UpdateStats Learner::update(const ReplayMemory& memory, double lr, SplitMix64& rng) {
+UpdateStats Learner::update(const ReplayMemory& memory, const UpdateRates& rates, SplitMix64& rng) {
   UpdateStats out;
   const std::size_t n = memory.size();
   out.samples = static_cast<std::int64_t>(n);
@@ -114,7 +114,7 @@ UpdateStats Learner::update(const ReplayMemory& memory, double lr, SplitMix64& r
   if (!(stdev > 0)) stdev = 1.0;  // all advantages equal: nothing to normalise by
   out.adv_mean = mean;
   out.adv_std = stdev;
-  adam_.set_lr(lr);
+  adam_.set_lr(rates.lr);
   const std::size_t mb = p_.minibatch_size > 0 ? std::min<std::size_t>(n, static_cast<std::size_t>(p_.minibatch_size)) : n;
   std::vector<std::size_t> idx(n);
   std::vector<snn::ParamSet<float>*> sets = {&actor_.params(), &critic_.params()};
@@ -144,10 +144,10 @@ UpdateStats Learner::update(const ReplayMemory& memory, double lr, SplitMix64& r
       pool_->run(parts, [&](int r) {
         const std::size_t s0 = cuts[static_cast<std::size_t>(r)], s1 = cuts[static_cast<std::size_t>(r) + 1];
         if (r == 0) {
-          grad_part(actor_, critic_, memory, idx, s0, s1, total, mean, stdev, step_acc);
+          grad_part(actor_, critic_, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef, step_acc);
         } else {
           Replica& rep = *replicas_[static_cast<std::size_t>(r - 1)];
-          grad_part(*rep.actor, *rep.critic, memory, idx, s0, s1, total, mean, stdev, rep.acc);
+          grad_part(*rep.actor, *rep.critic, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef, rep.acc);
         }
       });
       for (int r = 1; r < parts; ++r) {

@@ -22,9 +22,14 @@ struct PpoParams {
   int minibatch_size = 0;  // 0: the whole memory per epoch (the reference)
   double clip = 0.2;
   double value_coef = 1.0;
-  double entropy_coef = 0.02;
   double max_grad_norm = 0.5;
   double adam_beta1 = 0.9, adam_beta2 = 0.999, adam_eps = 1e-8;
+};
+
+// What the schedules give one update (config ppo.lr, ppo.entropy).
+struct UpdateRates {
+  double lr = 1e-4;
+  double entropy_coef = 0.02;
 };
 
 struct UpdateStats {
@@ -45,7 +50,7 @@ class Learner {
           const snn::CriticConfig& critic_cfg);
   ~Learner();
 
-  UpdateStats update(const ReplayMemory& memory, double lr, SplitMix64& rng);
+  UpdateStats update(const ReplayMemory& memory, const UpdateRates& rates, SplitMix64& rng);
 
   snn::Adam<float>& adam() { return adam_; }
 
@@ -54,7 +59,7 @@ class Learner {
   // Gradients of the PPO loss on batch rows [begin, end) of `idx`, scaled by (end - begin) / total.
   void grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, const ReplayMemory& memory,
                  const std::vector<std::size_t>& idx, std::size_t begin, std::size_t end, std::size_t total,
-                 double adv_mean, double adv_std, UpdateStats& acc);
+                 double adv_mean, double adv_std, double entropy_coef, UpdateStats& acc);
 
   // Cut points of [b0, b1) into at most `parts` runs of about equal cost.
   static std::vector<std::size_t> split_by_cost(const ReplayMemory& memory, const std::vector<std::size_t>& idx,

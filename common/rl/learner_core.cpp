@@ -32,7 +32,6 @@ PpoParams ppo_params(const config::TrainConfig& c) {
   p.minibatch_size = c.ppo().minibatch_size();
   p.clip = c.ppo().clip();
   p.value_coef = c.ppo().value_coef();
-  p.entropy_coef = c.ppo().entropy_coef();
   p.max_grad_norm = c.ppo().max_grad_norm();
   p.adam_beta1 = c.ppo().adam_beta1();
   p.adam_beta2 = c.ppo().adam_beta2();
@@ -79,8 +78,8 @@ LearnerCore::LearnerCore(const config::TrainConfig& cfg) : cfg_(cfg) {
 LearnerCore::~LearnerCore() = default;
 
 UpdateStats LearnerCore::update(const ReplayMemory& memory, std::int64_t u) {
-  const double lr = config::schedule_at(cfg_.ppo().lr(), u);
-  return learner_->update(memory, lr, rng_);
+  const UpdateRates rates{config::schedule_at(cfg_.ppo().lr(), u), config::schedule_at(cfg_.ppo().entropy(), u)};
+  return learner_->update(memory, rates, rng_);
 }
 
 void LearnerCore::save(config::Checkpoint& ck) const {

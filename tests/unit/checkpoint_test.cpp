@@ -183,7 +183,36 @@ TEST_CASE("checkpoint: damaged checkpoints are rejected with clear messages", "[
   auto newer = sample_checkpoint(nets);
   newer.set_schema_version(cfg::kCheckpointSchemaVersion + 1);
   cfg::write_checkpoint(p, newer);
-  CHECK_THAT(input_message(p), Contains("schema version 2") && Contains("newer"));
+  CHECK_THAT(input_message(p), Contains("schema version 3") && Contains("newer"));
+}
+
+TEST_CASE("checkpoint: a schema-1 checkpoint's single entropy coefficient is read as a one-step schedule",
+          "[checkpoint]") {
+  auto nets = make_nets(cfg::preset("tiny"), 2);
+  const auto p = test_dir() / "schema1.ckp";
+  for (const double coef : {0.02, 0.0}) {
+    auto old = sample_checkpoint(nets);
+    old.set_schema_version(1);
+    auto* ppo = old.mutable_config()->mutable_ppo();
+    ppo->clear_entropy();
+    // Schema 1 wrote `entropy_coef: X`, and nothing at all for 0 (proto3 does not store a default).
+    if (coef != 0.0) ppo->set_entropy_coef(coef);
+    cfg::write_checkpoint(p, old);
+    const auto back = cfg::read_checkpoint(p);
+    INFO("coefficient " << coef);
+    CHECK_FALSE(back.config().ppo().has_entropy_coef());
+    REQUIRE(back.config().ppo().entropy_size() == 1);
+    CHECK(back.config().ppo().entropy(0).from_update() == 0);
+    CHECK(back.config().ppo().entropy(0).value() == coef);
+    CHECK_NOTHROW(cfg::validate(back.config()));
+  }
+  // Schema 2 stores the schedule as it is; an empty one stays empty (and fails validation by name).
+  auto now = sample_checkpoint(nets);
+  now.mutable_config()->mutable_ppo()->clear_entropy();
+  cfg::write_checkpoint(p, now);
+  const auto back = cfg::read_checkpoint(p);
+  CHECK(back.config().ppo().entropy_size() == 0);
+  CHECK_THROWS_WITH(cfg::validate(back.config()), Contains("ppo.entropy is empty"));
 }
 
 TEST_CASE("checkpoint: a failed checkpoint write leaves the previous file untouched", "[checkpoint]") {

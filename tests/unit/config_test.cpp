@@ -57,7 +57,9 @@ TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {
   CHECK(p.gae_lambda() == 0.95);
   CHECK(p.clip() == 0.2);
   CHECK(p.value_coef() == 1.0);
-  CHECK(p.entropy_coef() == 0.02);
+  CHECK_FALSE(p.has_entropy_coef());
+  REQUIRE(p.entropy_size() == 1);
+  CHECK(cfg::schedule_at(p.entropy(), 0) == 0.02);
   CHECK(p.max_grad_norm() == 0.5);
   CHECK(p.adam_beta1() == 0.9);
   CHECK(p.adam_beta2() == 0.999);
@@ -124,6 +126,35 @@ TEST_CASE("config: schedules: learning rate, omega_g and curriculum", "[config]"
   CHECK(cfg::schedule_at(tiny.ppo().lr(), 59) == 1e-3);
   google::protobuf::RepeatedPtrField<cfg::ScheduleStep> empty;
   CHECK_THROWS_AS(cfg::schedule_at(empty, 0), casrl::UsageError);
+}
+
+TEST_CASE("config: the entropy coefficient is a schedule, and a single entropy_coef is a one-step one", "[config]") {
+  const auto annealed = cfg::compose("cpu", "", {"ppo.entropy=0:0.02,19539:0.005"});
+  CHECK(cfg::schedule_at(annealed.ppo().entropy(), 19538) == 0.02);
+  CHECK(cfg::schedule_at(annealed.ppo().entropy(), 19539) == 0.005);
+  // --set ppo.entropy_coef=X (what older commands wrote) replaces the whole schedule, 0 included.
+  for (const char* o : {"ppo.entropy_coef=0", "ppo.entropy_coef=0.01"}) {
+    const auto c = cfg::compose("cpu", "", {"ppo.entropy=0:0.02,100:0.005", o});
+    INFO(o);
+    CHECK_FALSE(c.ppo().has_entropy_coef());
+    REQUIRE(c.ppo().entropy_size() == 1);
+    CHECK(c.ppo().entropy(0).value() == std::stod(std::string(o).substr(17)));
+  }
+  // The same in a file layered on the preset.
+  auto merged = cfg::preset("cpu");
+  cfg::merge_text(merged, "ppo { entropy_coef: 0.01 }", "old.txt");
+  REQUIRE(merged.ppo().entropy_size() == 1);
+  CHECK(merged.ppo().entropy(0).value() == 0.01);
+  CHECK_FALSE(merged.ppo().has_entropy_coef());
+  cfg::merge_text(merged, "ppo { entropy { from_update: 0 value: 0.03 } entropy { from_update: 50 value: 0 } }", "new.txt");
+  CHECK(merged.ppo().entropy_size() == 2);
+  // One layer giving both is ambiguous.
+  CHECK_THROWS_WITH(cfg::parse_text("ppo { entropy_coef: 0.01 entropy { from_update: 0 value: 0.02 } }", "both.txt"),
+                    Catch::Contains("both.txt: sets both ppo.entropy_coef and ppo.entropy"));
+  // The preset's constant 0.02 and an explicit one-step schedule are the same method.
+  CHECK(cfg::config_hash(cfg::compose("cpu", "", {"ppo.entropy=0:0.02"})) == cfg::config_hash(cfg::preset("cpu")));
+  CHECK(cfg::config_hash(cfg::compose("cpu", "", {"ppo.entropy_coef=0.02"})) == cfg::config_hash(cfg::preset("cpu")));
+  CHECK(cfg::config_hash(annealed) != cfg::config_hash(cfg::preset("cpu")));
 }
 
 TEST_CASE("config: text files parse, merge onto a preset, and report positions", "[config]") {
@@ -266,6 +297,9 @@ TEST_CASE("config: validation names the key", "[config]") {
   check("ppo.lr=0:1e-4,0:2e-4", "ppo.lr[1].from_update");
   check("ppo.lr=", "ppo.lr is empty");
   check("ppo.omega_g=", "ppo.omega_g is empty");
+  check("ppo.entropy=", "ppo.entropy is empty");
+  check("ppo.entropy=0:0.02,100:-1", "ppo.entropy[1].value");
+  check("ppo.entropy_coef=-0.5", "ppo.entropy[0].value");
   check("curriculum=0:1", "curriculum[0].max_agents");
   check("curriculum=", "curriculum is empty");
   check("scenario.min_agents=1", "scenario.min_agents");

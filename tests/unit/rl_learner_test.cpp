@@ -60,10 +60,10 @@ TEST_CASE("a failing minibatch part throws to the caller with 1 and 2 threads", 
       const_cast<rl::Transition&>(m.data()[static_cast<std::size_t>(bad)]).action = 99;
       casrl::SplitMix64 shuffle(1);
       // Whichever thread's part holds the row, update throws.
-      CHECK_THROWS_WITH(s.learner->update(m, 1e-3, shuffle), Catch::Contains("action 99 out of range"));
+      CHECK_THROWS_WITH(s.learner->update(m, rl::UpdateRates{1e-3, 0.02}, shuffle), Catch::Contains("action 99 out of range"));
       // The learner stays usable.
       const_cast<rl::Transition&>(m.data()[static_cast<std::size_t>(bad)]).action = 1;
-      CHECK_NOTHROW(s.learner->update(m, 1e-3, shuffle));
+      CHECK_NOTHROW(s.learner->update(m, rl::UpdateRates{1e-3, 0.02}, shuffle));
     }
   }
 }
@@ -76,7 +76,7 @@ TEST_CASE("learner updates are deterministic for a given thread count", "[rl][le
       casrl::SplitMix64 rng(9);
       const rl::ReplayMemory m = memory(40, rng);
       casrl::SplitMix64 shuffle(4);
-      const rl::UpdateStats st = s.learner->update(m, 1e-3, shuffle);
+      const rl::UpdateStats st = s.learner->update(m, rl::UpdateRates{1e-3, 0.02}, shuffle);
       CHECK(st.samples == 40);
       std::vector<std::vector<float>> vals;
       for (const auto& p : s.actor->params().all()) vals.push_back(p.value);
