@@ -61,9 +61,27 @@ CaseRecord run_case(const sim::TestCase& tc, sim::Policy& policy, Protocol proto
   double max_budget = 0;
   for (const sim::Agent& a : world.agents()) max_budget = std::max(max_budget, a.time_remaining_s);
   const auto max_steps = static_cast<int>(std::ceil(max_budget / world.config().dt_s)) + 2;
+  // Per agent: the step of its last translation and the step it became done (for the frozen count).
+  std::vector<std::int64_t> last_move(static_cast<std::size_t>(n), 0), done_step(static_cast<std::size_t>(n), -1);
+  std::vector<double> last_x(static_cast<std::size_t>(n)), last_y(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    last_x[static_cast<std::size_t>(i)] = world.agent(i).px;
+    last_y[static_cast<std::size_t>(i)] = world.agent(i).py;
+  }
   bool over = false;
   while (!over && world.steps() < max_steps) {
     over = stepper.step(world, pol, 0.0);
+    for (int i = 0; i < n; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      const sim::Agent& a = world.agent(i);
+      if (done_step[k] >= 0) continue;
+      if (a.px != last_x[k] || a.py != last_y[k]) {
+        last_move[k] = world.steps();
+        last_x[k] = a.px;
+        last_y[k] = a.py;
+      }
+      if (a.done) done_step[k] = world.steps();
+    }
     if (traj != nullptr) {
       auto& xs = traj->x.emplace_back(static_cast<std::size_t>(n));
       auto& ys = traj->y.emplace_back(static_cast<std::size_t>(n));
@@ -84,6 +102,12 @@ CaseRecord run_case(const sim::TestCase& tc, sim::Policy& policy, Protocol proto
   r.steps = static_cast<int>(world.steps());
   r.all_at_goal = true;
   for (const sim::Agent& a : world.agents()) {
+    const auto k = static_cast<std::size_t>(a.id);
+    if (!a.in_collision && !a.at_goal) {
+      ++r.stuck_agents;
+      const std::int64_t end = done_step[k] >= 0 ? done_step[k] : world.steps();
+      if (static_cast<double>(end - last_move[k]) * world.config().dt_s >= kFrozenWindowS) ++r.frozen_agents;
+    }
     r.collision = r.collision || a.in_collision;
     r.all_at_goal = r.all_at_goal && a.at_goal;
     r.any_stuck = r.any_stuck || (!a.in_collision && !a.at_goal);

@@ -32,6 +32,8 @@ Table1Metrics compute_table1(const std::vector<CaseRecord>& records) {
     m.collisions += r.collision ? 1 : 0;
     m.stuck += r.any_stuck ? 1 : 0;
     m.both += (r.collision && r.any_stuck) ? 1 : 0;
+    m.stuck_agents += r.stuck_agents;
+    m.frozen_agents += r.frozen_agents;
     if (r.all_at_goal) {
       ++m.successes;
       double sum = 0;
@@ -50,14 +52,14 @@ Table1Metrics compute_table1(const std::vector<CaseRecord>& records) {
 }
 
 void write_records_csv(const std::filesystem::path& path, const std::vector<CaseRecord>& records) {
-  std::string out = "case,steps,collision,all_at_goal,any_stuck,outcome";
+  std::string out = "case,steps,collision,all_at_goal,any_stuck,outcome,stuck_agents,frozen_agents";
   const std::size_t n = records.empty() ? 0 : records.front().time_to_goal_s.size();
   for (std::size_t i = 0; i < n; ++i) out += fmt::format(",time_to_goal_{}", i);
   for (std::size_t i = 0; i < n; ++i) out += fmt::format(",extra_time_to_goal_{}", i);
   out += '\n';
   for (const CaseRecord& r : records) {
-    out += fmt::format("{},{},{},{},{},{}", r.case_index, r.steps, r.collision ? 1 : 0, r.all_at_goal ? 1 : 0,
-                       r.any_stuck ? 1 : 0, r.outcome());
+    out += fmt::format("{},{},{},{},{},{},{},{}", r.case_index, r.steps, r.collision ? 1 : 0, r.all_at_goal ? 1 : 0,
+                       r.any_stuck ? 1 : 0, r.outcome(), r.stuck_agents, r.frozen_agents);
     for (double t : r.time_to_goal_s) out += fmt::format(",{}", t);  // shortest round-trip repr
     for (double t : r.extra_time_to_goal_s) out += fmt::format(",{}", t);
     out += '\n';
@@ -124,6 +126,8 @@ std::vector<CaseRecord> read_records_csv(const std::filesystem::path& path) {
     r.collision = num("collision") != 0;
     r.all_at_goal = num("all_at_goal") != 0;
     r.any_stuck = num("any_stuck") != 0;
+    if (col.count("stuck_agents") != 0) r.stuck_agents = static_cast<int>(num("stuck_agents"));
+    if (col.count("frozen_agents") != 0) r.frozen_agents = static_cast<int>(num("frozen_agents"));
     for (std::size_t i = 0; i < n_agents; ++i) {
       r.time_to_goal_s.push_back(num(fmt::format("time_to_goal_{}", i)));
       r.extra_time_to_goal_s.push_back(num(fmt::format("extra_time_to_goal_{}", i)));

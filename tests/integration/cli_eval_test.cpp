@@ -53,7 +53,8 @@ TEST_CASE("eval writes one row per case and draws the requested cases", "[cli][e
   std::string header;
   std::getline(in, header);
   CHECK(header ==
-        "case,steps,collision,all_at_goal,any_stuck,outcome,time_to_goal_0,time_to_goal_1,time_to_goal_2,"
+        "case,steps,collision,all_at_goal,any_stuck,outcome,stuck_agents,frozen_agents,time_to_goal_0,time_to_goal_1,"
+        "time_to_goal_2,"
         "time_to_goal_3,extra_time_to_goal_0,extra_time_to_goal_1,extra_time_to_goal_2,extra_time_to_goal_3");
   CHECK(r.output.find("paper ORCA") != std::string::npos);
   CHECK(r.output.find(" 2 |  4.400 =  4.400 +  0.000") != std::string::npos);

@@ -82,7 +82,9 @@ TEST_CASE("records round-trip through the CSV writer", "[metrics]") {
   ev::CaseRecord r;
   r.case_index = 3;
   r.steps = 17;
-  r.all_at_goal = true;
+  r.any_stuck = true;
+  r.stuck_agents = 2;
+  r.frozen_agents = 1;
   r.time_to_goal_s = {3.4000000000000008, 0.2};
   r.extra_time_to_goal_s = {0.1234567890123456789, -0.05};
   const fs::path p = fs::temp_directory_path() / ("casrl_rec_" + std::to_string(::getpid()) + ".csv");
@@ -91,7 +93,9 @@ TEST_CASE("records round-trip through the CSV writer", "[metrics]") {
   REQUIRE(back.size() == 1);
   CHECK(back[0].case_index == 3);
   CHECK(back[0].steps == 17);
-  CHECK(back[0].all_at_goal);
+  CHECK(back[0].any_stuck);
+  CHECK(back[0].stuck_agents == 2);
+  CHECK(back[0].frozen_agents == 1);
   CHECK(back[0].time_to_goal_s == r.time_to_goal_s);
   CHECK(back[0].extra_time_to_goal_s == r.extra_time_to_goal_s);
   fs::remove(p);

@@ -106,8 +106,10 @@ void run_eval(const EvalArgs& a) {
   std::string table = fmt::format("policy {}{} | protocol {} | 500-case sets from {}\n", a.policy,
                                   choice.sampled ? fmt::format(" (sampled actions, seed {})", choice.seed) : "",
                                   to_string(protocol), tc_dir.string());
-  table += "  N | %fail  = %coll  + %stuck | both | all-at-goal   | extra time p50 / p75 / p90 (s)\n";
-  std::string summary = "n_agents,cases,pct_failures,pct_collisions,pct_stuck,both,all_at_goal,etg_p50,etg_p75,etg_p90\n";
+  table += "  N | %fail  = %coll  + %stuck | both | all-at-goal   | extra time p50 / p75 / p90 (s) | stuck agents: frozen\n";
+  std::string summary =
+      "n_agents,cases,pct_failures,pct_collisions,pct_stuck,both,all_at_goal,etg_p50,etg_p75,etg_p90,stuck_agents,"
+      "frozen_agents\n";
   for (std::size_t si = 0; si < ns.size(); ++si) {
     const int n = ns[si];
     const auto& cases = sets[si];
@@ -119,10 +121,10 @@ void run_eval(const EvalArgs& a) {
     const fs::path csv = fs::path(a.out) / fmt::format("{}_agents_{:02d}.csv", label, n);
     eval::write_records_csv(csv, records);
     const eval::Table1Metrics m = eval::compute_table1(records);
-    table += fmt::format("{:>3} | {:6.3f} = {:6.3f} + {:6.3f} | {:>4} | {:>3} ({:5.1f}%) | {} / {} / {}\n", n,
-                         m.pct_failures, m.pct_collisions, m.pct_stuck, m.both, m.successes,
+    table += fmt::format("{:>3} | {:6.3f} = {:6.3f} + {:6.3f} | {:>4} | {:>3} ({:5.1f}%) | {} / {} / {}          | {} of {}\n",
+                         n, m.pct_failures, m.pct_collisions, m.pct_stuck, m.both, m.successes,
                          100.0 * m.successes / std::max(1, m.cases), fmt3(m.etg_p50), fmt3(m.etg_p75),
-                         fmt3(m.etg_p90));
+                         fmt3(m.etg_p90), m.frozen_agents, m.stuck_agents);
     if (method) {
       if (const auto row = eval::paper_table1(*method, n)) {
         table += fmt::format("    | {:6.1f} = {:6.1f} + {:6.1f} |      |               | {:.2f} / {:.2f} / {:.2f}"
@@ -131,8 +133,9 @@ void run_eval(const EvalArgs& a) {
                              row->etg_p90, *method);
       }
     }
-    summary += fmt::format("{},{},{},{},{},{},{},{},{},{}\n", n, m.cases, m.pct_failures, m.pct_collisions,
-                           m.pct_stuck, m.both, m.successes, m.etg_p50, m.etg_p75, m.etg_p90);
+    summary += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", n, m.cases, m.pct_failures, m.pct_collisions,
+                           m.pct_stuck, m.both, m.successes, m.etg_p50, m.etg_p75, m.etg_p90, m.stuck_agents,
+                           m.frozen_agents);
     for (int c : svg_cases) {
       if (c >= static_cast<int>(cases.size())) {
         throw UsageError(fmt::format("--cases: case {} does not exist for N = {} ({} cases)", c, n, cases.size()));
