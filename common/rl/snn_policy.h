@@ -19,6 +19,7 @@ struct SnnPolicyOptions {
   // Sampling (!greedy): each episode draws from make_stream(seed, {key of its start}), so a case's actions do not
   // depend on which thread or in which order it runs.
   std::uint64_t seed = 0;
+  bool record_probabilities = false;  // keep each agent's last action probabilities (casrl eval --explain-stuck)
 };
 
 class SnnPolicy final : public sim::Policy {
@@ -31,6 +32,8 @@ class SnnPolicy final : public sim::Policy {
   std::string name() const override { return "snn:" + actor_->encoder(); }
   void reset(const sim::World& world) override;
   void decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) override;
+  // With record_probabilities: the action probabilities of `agent`'s last decision this episode (empty if none).
+  const std::vector<float>& last_probabilities(int agent) const;
 
  private:
   std::unique_ptr<snn::ActorNet<float>> owned_;
@@ -42,13 +45,14 @@ class SnnPolicy final : public sim::Policy {
   std::vector<float> logits_;
   sim::RawObservation raw_;
   sim::NetInput in_;
+  std::vector<std::vector<float>> last_probs_;  // [agent][action], with record_probabilities
 };
 
 // An evaluation policy (by default greedy, evaluation normalisation, every other agent observed) that acts with
 // its own copy of `actor` (built from `cfg`'s architecture): one per evaluation thread, for `casrl eval --policy
 // ckpt:` and the validation selection of `casrl train --select-on`.
-std::unique_ptr<sim::Policy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg,
-                                              const SnnPolicyOptions& opt = {});
+std::unique_ptr<SnnPolicy> make_eval_policy(const snn::ActorNet<float>& actor, const config::TrainConfig& cfg,
+                                            const SnnPolicyOptions& opt = {});
 
 // A key of an episode's start (every agent's position, goal, radius and speed), for per-episode streams.
 std::uint64_t start_key(const sim::World& world);

@@ -7,6 +7,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <regex>
+#include <set>
 #include <sstream>
 #include <string>
 
@@ -152,6 +155,48 @@ TEST_CASE("sampled actions of a checkpoint are labelled apart from greedy ones a
   const Result bad = run(base + " --actions softmax");
   CHECK(bad.code == 2);
   CHECK(bad.output.find("--actions: expected greedy or sampled, got 'softmax'") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("explain-stuck accounts for every stuck agent of the table with its last decision", "[cli][eval]") {
+  const fs::path out = fresh_dir("explain");
+  const fs::path tc = out / "tc";
+  fs::create_directories(tc);
+  // Cases of the N = 2 set where the committed model has stood still (and two where it has not), renumbered.
+  {
+    std::ifstream in(kShared / "data/testcases/agents_02.csv");
+    std::ofstream o(tc / "agents_02.csv");
+    std::string line;
+    std::getline(in, line);
+    o << line << "\n";
+    const std::set<std::string> keep = {"0", "1", "214", "223", "376", "408", "413"};
+    std::map<std::string, int> renumber;
+    while (std::getline(in, line)) {
+      const std::string c = line.substr(0, line.find(','));
+      if (keep.count(c) == 0) continue;
+      const int k = renumber.emplace(c, static_cast<int>(renumber.size())).first->second;
+      o << k << line.substr(line.find(',')) << "\n";
+    }
+  }
+  const std::string model = std::string(CASRL_SOURCE_DIR) + "/models/casrl-cpu.ckpt";
+  const Result r = run("eval --policy ckpt:" + model + " --agents 2 --threads 1 --explain-stuck --testcases " +
+                       tc.string() + " --out " + out.string());
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  // "  2 | ... | F of K" and "    | stuck agents' last decision: K agents; arg-max stand S, turn in place T, move M; ..."
+  std::smatch row, why;
+  REQUIRE(std::regex_search(r.output, row, std::regex(R"(\n  2 \|.*\| (\d+) of (\d+)\n)")));
+  REQUIRE(std::regex_search(r.output, why, std::regex(R"(last decision: (\d+) agents; arg-max stand (\d+), turn in place (\d+), move (\d+); mean p\(speed 0\) ([0-9.]+))")));
+  const int stuck = std::stoi(row[2]);
+  CHECK(stuck > 0);
+  CHECK(std::stoi(why[1]) == stuck);
+  CHECK(std::stoi(why[2]) + std::stoi(why[3]) + std::stoi(why[4]) == stuck);
+  const double p0 = std::stod(why[5]);
+  CHECK((p0 >= 0.0 && p0 <= 1.0));
+
+  const Result orca = run("eval --policy orca --agents 2 --explain-stuck --out " + out.string());
+  CHECK(orca.code == 2);
+  CHECK(orca.output.find("--explain-stuck needs a learned policy") != std::string::npos);
   fs::remove_all(out);
 }
 

@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <set>
@@ -17,6 +18,7 @@
 #include "config/config.h"
 #include "rl/snn_policy.h"
 #include "rl/trainer.h"
+#include "sim/action.h"
 
 namespace casrl::cli {
 
@@ -35,6 +37,7 @@ struct EvalArgs {
   int threads = 0;
   std::string actions = "greedy";
   std::uint64_t seed = 1;
+  bool explain_stuck = false;
 };
 
 ActionChoice parse_actions(const EvalArgs& a) {
@@ -42,6 +45,41 @@ ActionChoice parse_actions(const EvalArgs& a) {
     throw UsageError("--actions: expected greedy or sampled, got '" + a.actions + "'");
   }
   return ActionChoice{a.actions == "sampled", a.seed};
+}
+
+rl::SnnPolicyOptions policy_options(const ActionChoice& choice) {
+  rl::SnnPolicyOptions opt;
+  opt.greedy = !choice.sampled;
+  opt.seed = choice.seed;
+  return opt;
+}
+
+// --explain-stuck: each stuck case once more (the same episode: greedy actions are deterministic, sampled ones
+// come from the case's own stream) with a policy that keeps its probabilities; for every stuck agent, what its
+// last decision was and how much probability the three zero-speed actions held.
+std::string explain_stuck(const std::vector<sim::TestCase>& cases, const std::vector<eval::CaseRecord>& records,
+                          rl::SnnPolicy& policy, eval::Protocol protocol) {
+  int agents = 0, stand = 0, turn = 0, move = 0;
+  double p_still = 0;
+  for (std::size_t c = 0; c < records.size(); ++c) {
+    if (!records[c].any_stuck) continue;
+    eval::Trajectory traj;
+    eval::run_case(cases[c], policy, protocol, &traj);
+    for (std::size_t i = 0; i < traj.goal_step.size(); ++i) {
+      const std::vector<float>& p = policy.last_probabilities(static_cast<int>(i));
+      if (traj.goal_step[i] >= 0 || traj.collision_step[i] >= 0 || p.empty()) continue;
+      ++agents;
+      const auto best = static_cast<std::size_t>(std::max_element(p.begin(), p.end()) - p.begin());
+      const sim::DiscreteAction& a = sim::kActionTable.at(best);
+      (a.speed_fraction > 0 ? move : (a.dheading_rad == 0 ? stand : turn)) += 1;
+      for (std::size_t k = 0; k < p.size(); ++k) {
+        if (sim::kActionTable.at(k).speed_fraction == 0) p_still += static_cast<double>(p[k]);
+      }
+    }
+  }
+  return fmt::format("    | stuck agents' last decision: {} agents; arg-max stand {}, turn in place {}, move {}; "
+                     "mean p(speed 0) {}\n",
+                     agents, stand, turn, move, agents > 0 ? fmt::format("{:.3f}", p_still / agents) : "n/a");
 }
 
 
@@ -57,9 +95,7 @@ eval::PolicyFactory make_policy_factory(const std::string& spec, const ActionCho
   auto loaded = std::make_shared<rl::LoadedActor>(rl::load_actor(spec.substr(5)));
   spdlog::info("policy {}: {} actor from update {}, {} actions", spec, loaded->config.actor().encoder(),
                loaded->update, choice.sampled ? fmt::format("sampled (seed {})", choice.seed) : "greedy");
-  rl::SnnPolicyOptions opt;
-  opt.greedy = !choice.sampled;
-  opt.seed = choice.seed;
+  const rl::SnnPolicyOptions opt = policy_options(choice);
   return [loaded, opt] { return rl::make_eval_policy(*loaded->actor, loaded->config, opt); };
 }
 
@@ -77,6 +113,16 @@ void run_eval(const EvalArgs& a) {
   const eval::Protocol protocol = eval::parse_protocol(a.protocol);
   const ActionChoice choice = parse_actions(a);
   const eval::PolicyFactory factory = make_policy_factory(a.policy, choice);
+  std::unique_ptr<rl::SnnPolicy> explainer;
+  if (a.explain_stuck) {
+    if (a.policy.rfind("ckpt:", 0) != 0) {
+      throw UsageError("--explain-stuck needs a learned policy (ckpt:PATH), not '" + a.policy + "'");
+    }
+    const rl::LoadedActor loaded = rl::load_actor(a.policy.substr(5));
+    rl::SnnPolicyOptions opt = policy_options(choice);
+    opt.record_probabilities = true;
+    explainer = rl::make_eval_policy(*loaded.actor, loaded.config, opt);
+  }
   const std::vector<int> ns = parse_int_list(a.agents, "--agents");
   const fs::path tc_dir = a.testcases.empty() ? shared_dir() / "data" / "testcases" : fs::path(a.testcases);
   // Check everything before running anything: every N has its set, and the output folders are writable.
@@ -133,6 +179,7 @@ void run_eval(const EvalArgs& a) {
                              row->etg_p90, *method);
       }
     }
+    if (explainer) table += explain_stuck(cases, records, *explainer, protocol);
     summary += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", n, m.cases, m.pct_failures, m.pct_collisions,
                            m.pct_stuck, m.both, m.successes, m.etg_p50, m.etg_p75, m.etg_p90, m.stuck_agents,
                            m.frozen_agents);
@@ -172,6 +219,8 @@ void add_eval_command(CLI::App& app) {
                   "greedy (arg-max, Table I) | sampled (draws from the policy's probabilities; a diagnostic)")
       ->capture_default_str();
   sub->add_option("--seed", args->seed, "Seed of the sampled actions (one stream per case)")->capture_default_str();
+  sub->add_flag("--explain-stuck", args->explain_stuck,
+                "For a learned policy: each stuck agent's last decision (arg-max kind, probability of speed 0)");
   sub->callback([args] { run_eval(*args); });
 }
 
