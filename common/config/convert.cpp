@@ -51,6 +51,7 @@ sim::ScenarioConfig scenario_config(const TrainConfig& cfg, int max_agents) {
   c.mix.noncooperative = s.mix().noncooperative();
   c.mix.learning = s.mix().learning();
   c.mix.static_ = s.mix().static_agents();
+  c.mix.greedy = s.mix().greedy();
   return c;
 }
 

@@ -161,8 +161,9 @@ void validate(const TrainConfig& c) {
   require_range("scenario.mix.noncooperative", s.mix().noncooperative(), 0, false, 1, false);
   require_range("scenario.mix.learning", s.mix().learning(), 0, false, 1, false);
   require_range("scenario.mix.static_agents", s.mix().static_agents(), 0, false, 1, false);
-  if (s.mix().noncooperative() + s.mix().learning() + s.mix().static_agents() <= 0) {
-    throw UsageError("scenario.mix: the three probabilities are all 0");
+  require_range("scenario.mix.greedy", s.mix().greedy(), 0, false, 1, false);
+  if (s.mix().noncooperative() + s.mix().learning() + s.mix().static_agents() + s.mix().greedy() <= 0) {
+    throw UsageError("scenario.mix: the probabilities are all 0");
   }
 
   const auto& w = c.world();

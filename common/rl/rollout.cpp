@@ -108,17 +108,20 @@ void RolloutCore::flush_segment(std::size_t e, std::size_t a, float bootstrap, b
 }
 
 int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_version) {
-  // 1. One batched forward over every learning agent that is not done.
+  // 1. One batched forward over every agent of the shared policy that is not done: learning agents sample and
+  //    are recorded, greedy ones take the arg-max and are not.
   builder_.clear();
   who_.clear();
   for (std::size_t e = 0; e < envs_.size(); ++e) {
     const sim::World& w = envs_[e].world;
     for (int i = 0; i < w.num_agents(); ++i) {
-      if (envs_[e].roles[static_cast<std::size_t>(i)] != sim::AgentRole::kLearning || w.agent(i).done) continue;
+      const auto role = envs_[e].roles[static_cast<std::size_t>(i)];
+      if ((role != sim::AgentRole::kLearning && role != sim::AgentRole::kGreedy) || w.agent(i).done) continue;
       sim::observe(w, i, cfg_.max_others, raw_);
       sim::normalize(raw_, sim::NormPrecision::kTrain, net_in_);
       builder_.add(net_in_);
       who_.emplace_back(e, static_cast<std::size_t>(i));
+      if (role == sim::AgentRole::kGreedy) continue;
       Transition t;
       std::copy(net_in_.host, net_in_.host + 4, t.host.begin());
       t.n = net_in_.n;
@@ -139,12 +142,17 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
     for (std::size_t r = 0; r < who_.size(); ++r) {
       const auto [e, i] = who_[r];
       Env& env = envs_[e];
+      const double v_pref = env.world.agent(static_cast<int>(i)).pref_speed_mps;
+      if (env.roles[i] == sim::AgentRole::kGreedy) {
+        actions[e][i] = sim::action_from_id(snn::argmax(&logits_[r * static_cast<std::size_t>(k)], k), v_pref);
+        continue;
+      }
       const int a = snn::sample_categorical(&probs[r * static_cast<std::size_t>(k)], k, env.action_rng);
       Transition& t = env.buffers[i].steps.back();
       t.action = a;
       t.logp = logp[r * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)];
       t.value = values_[r];
-      actions[e][i] = sim::action_from_id(a, env.world.agent(static_cast<int>(i)).pref_speed_mps);
+      actions[e][i] = sim::action_from_id(a, v_pref);
     }
   }
   // 2. Scripted agents decide from the same old state; 3. every environment commits its step.
@@ -155,7 +163,7 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
     sim::World& w = env.world;
     for (int i = 0; i < w.num_agents(); ++i) {
       const auto role = env.roles[static_cast<std::size_t>(i)];
-      if (w.agent(i).done || role == sim::AgentRole::kLearning) continue;
+      if (w.agent(i).done || role == sim::AgentRole::kLearning || role == sim::AgentRole::kGreedy) continue;
       sim::Policy& p = role == sim::AgentRole::kStatic ? static_cast<sim::Policy&>(static_)
                                                         : static_cast<sim::Policy&>(noncoop_);
       p.decide(w, std::span<const int>(&i, 1), std::span<sim::Action>(&actions[e][static_cast<std::size_t>(i)], 1));
@@ -291,6 +299,11 @@ void RolloutCore::load_state(const std::string& blob) {
     }
     if (env.roles.size() != env.world.agents().size() || env.buffers.size() != env.roles.size()) {
       throw InputError("rollout state is inconsistent");
+    }
+    for (const sim::AgentRole role : env.roles) {
+      if (static_cast<unsigned>(role) > static_cast<unsigned>(sim::AgentRole::kGreedy)) {
+        throw InputError("rollout state holds an unknown agent role " + std::to_string(static_cast<unsigned>(role)));
+      }
     }
   }
   if (r.pos != blob.size()) throw InputError("rollout state has trailing bytes");

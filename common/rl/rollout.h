@@ -59,6 +59,9 @@ class RolloutCore {
   // New run seed: the scenario streams of the next episodes and the action streams derive from it.
   void set_seed(std::uint64_t seed);
   const RolloutConfig& config() const { return cfg_; }
+  // The current episode of environment `env`: its world and every agent's role.
+  const sim::World& world(std::size_t env) const { return envs_.at(env).world; }
+  const std::vector<sim::AgentRole>& roles(std::size_t env) const { return envs_.at(env).roles; }
 
   EpisodeStats take_stats();
 

@@ -222,13 +222,15 @@ Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng) 
   }
   // Policy mix; at least one learning agent.
   sc.roles.resize(static_cast<std::size_t>(n));
-  const double total = cfg.mix.noncooperative + cfg.mix.learning + cfg.mix.static_;
+  const double total = cfg.mix.noncooperative + cfg.mix.learning + cfg.mix.static_ + cfg.mix.greedy;
   bool any_learning = false;
   for (AgentRole& r : sc.roles) {
     const double u = rng.uniform() * total;
+    const double to_learning = cfg.mix.noncooperative + cfg.mix.learning;
     r = u < cfg.mix.noncooperative ? AgentRole::kNonCooperative
-                                   : (u < cfg.mix.noncooperative + cfg.mix.learning ? AgentRole::kLearning
-                                                                                    : AgentRole::kStatic);
+        : u < to_learning          ? AgentRole::kLearning
+        : u < to_learning + cfg.mix.static_ || cfg.mix.greedy <= 0 ? AgentRole::kStatic
+                                                                    : AgentRole::kGreedy;
     any_learning = any_learning || r == AgentRole::kLearning;
   }
   if (!any_learning) sc.roles[static_cast<std::size_t>(rng.uniform_int(0, n - 1))] = AgentRole::kLearning;

@@ -10,7 +10,8 @@
 
 namespace casrl::sim {
 
-enum class AgentRole { kLearning, kNonCooperative, kStatic };
+// kGreedy: the shared policy's arg-max, not trained on (the rollout decides it; PolicyMix::greedy).
+enum class AgentRole { kLearning, kNonCooperative, kStatic, kGreedy };
 enum class ScenarioKind { kRandom, kCircle, kSwap };
 // Which kinds a generator may draw: the paper's mix, or one kind only.
 enum class ScenarioFamily { kMixed, kRandom, kCircle, kSwap };
@@ -26,6 +27,7 @@ struct PolicyMix {
   double noncooperative = 0.05;
   double learning = 0.90;
   double static_ = 0.05;
+  double greedy = 0.0;
 };
 
 struct ScenarioConfig {

@@ -305,6 +305,7 @@ TEST_CASE("config: validation names the key", "[config]") {
   check("scenario.min_agents=1", "scenario.min_agents");
   check("scenario.p_swap=1.2", "scenario.p_swap");
   check("scenario.mix.learning=-1", "scenario.mix.learning");
+  check("scenario.mix.greedy=1.5", "scenario.mix.greedy");
   check("scenario.family=zigzag", "scenario.family");
   check("actor.encoder=nope", "actor.encoder = 'nope'");
   check("critic.kind=nope", "critic.kind");

@@ -2,11 +2,15 @@
 // episode ends (0, timeouts included), episodes continuing across segments, reproducibility, exact state.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <map>
 #include <tuple>
 
 #include "core/rng.h"
+#include "rl/batch_builder.h"
 #include "rl/rollout.h"
+#include "sim/observation.h"
+#include "snn/ppo.h"
 #include "snn/config.h"
 #include "snn/net.h"
 #include "../support/tiny_nets.h"
@@ -140,4 +144,64 @@ TEST_CASE("transitions record the policy version they were generated with", "[rl
   for (const auto& seg : sink.segs) {
     for (const auto& t : seg.steps) CHECK(t.policy_version == 7);
   }
+}
+
+TEST_CASE("greedy agents act with the shared policy's arg-max and are never trained on", "[rl][rollout]") {
+  Nets nets;
+  rl::RolloutConfig c = cfg(8, 2.5);
+  c.scenario.min_agents = 3;
+  c.scenario.mix = casrl::sim::PolicyMix{0.0, 0.5, 0.0, 0.5};
+  rl::RolloutCore core(c, *nets.actor, *nets.critic);
+  // Every segment is checked while its episode is still the environment's current one.
+  struct RoleCheck final : rl::ExperienceSink {
+    const rl::RolloutCore* core = nullptr;
+    int learning = 0, other = 0;
+    void push(rl::Segment&& s) override {
+      (core->roles(s.env).at(s.agent) == casrl::sim::AgentRole::kLearning ? learning : other) += 1;
+    }
+  } sink;
+  sink.core = &core;
+  // Before each step, the arg-max of the actor on each greedy agent's own observation (a batch of one); after it,
+  // the action that agent executed.
+  int greedy_seen = 0, greedy_argmax = 0;
+  rl::BatchBuilder bb;
+  snn::Batch<float> batch;
+  std::vector<float> logits;
+  casrl::sim::RawObservation raw;
+  casrl::sim::NetInput in;
+  for (int step = 0; step < 120; ++step) {
+    std::vector<std::vector<int>> expect(3);
+    for (std::size_t e = 0; e < 3; ++e) {
+      const auto& w = core.world(e);
+      expect[e].assign(static_cast<std::size_t>(w.num_agents()), -1);
+      for (int i = 0; i < w.num_agents(); ++i) {
+        if (core.roles(e)[static_cast<std::size_t>(i)] != casrl::sim::AgentRole::kGreedy || w.agent(i).done) continue;
+        casrl::sim::observe(w, i, c.max_others, raw);
+        casrl::sim::normalize(raw, casrl::sim::NormPrecision::kTrain, in);
+        bb.clear();
+        bb.add(in);
+        bb.build(batch);
+        nets.actor->act_logits(batch, logits);
+        expect[e][static_cast<std::size_t>(i)] = snn::argmax(logits.data(), nets.actor->n_actions());
+      }
+    }
+    core.step(sink, 0.1, 0);
+    for (std::size_t e = 0; e < 3; ++e) {
+      if (core.world(e).steps() == 0) continue;  // a new episode began
+      for (std::size_t i = 0; i < expect[e].size(); ++i) {
+        if (expect[e][i] < 0) continue;
+        ++greedy_seen;
+        const auto& a = core.world(e).agent(static_cast<int>(i));
+        const auto want = casrl::sim::action_from_id(expect[e][i], a.pref_speed_mps);
+        greedy_argmax += std::abs(a.last_action.speed_mps - want.speed_mps) < 1e-6 &&
+                                 std::abs(a.last_action.dheading_rad - want.dheading_rad) < 1e-6
+                             ? 1
+                             : 0;
+      }
+    }
+  }
+  CHECK(sink.learning > 0);
+  CHECK(sink.other == 0);
+  CHECK(greedy_seen > 50);
+  CHECK(greedy_argmax == greedy_seen);
 }

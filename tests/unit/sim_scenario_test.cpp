@@ -193,3 +193,23 @@ TEST_CASE("a random scenario whose first placement runs away starts over instead
   REQUIRE(sc2.agents.size() == sc.agents.size());
   for (std::size_t i = 0; i < sc.agents.size(); ++i) CHECK(sc2.agents[i].start_x == sc.agents[i].start_x);
 }
+
+TEST_CASE("the greedy share draws greedy agents that are not learning ones, and a zero share draws none", "[scenario]") {
+  sim::ScenarioConfig with, without;
+  // Ten agents: a scenario that drew no learning agent (one is then forced) is rare enough not to bias the share.
+  with.min_agents = with.max_agents = without.min_agents = without.max_agents = 10;
+  with.mix = sim::PolicyMix{0.05, 0.45, 0.05, 0.45};
+  without.mix = sim::PolicyMix{0.05, 0.45, 0.05, 0.0};
+  int greedy = 0, agents = 0;
+  for (std::uint64_t k = 0; k < 300; ++k) {
+    auto r1 = casrl::make_stream(17, {k});
+    const auto s = sim::generate_training_scenario(with, r1);
+    for (std::size_t i = 0; i < s.roles.size(); ++i) {
+      ++agents;
+      greedy += s.roles[i] == sim::AgentRole::kGreedy ? 1 : 0;
+      if (s.roles[i] == sim::AgentRole::kGreedy) CHECK_FALSE(s.agents[i].learning);
+    }
+    for (const auto role : sim::generate_training_scenario(without, r1).roles) CHECK(role != sim::AgentRole::kGreedy);
+  }
+  CHECK(std::abs(static_cast<double>(greedy) / agents - 0.45) < 0.05);
+}
