@@ -40,6 +40,23 @@ std::size_t count_lines(const fs::path& p) {
   return n;
 }
 
+// DIR/agents_02.csv with the cases of the shared N = 2 set named in `keep`, renumbered from 0 in file order.
+void write_n2_cases(const fs::path& dir, const std::set<std::string>& keep) {
+  fs::create_directories(dir);
+  std::ifstream in(kShared / "data/testcases/agents_02.csv");
+  std::ofstream o(dir / "agents_02.csv");
+  std::string line;
+  std::getline(in, line);
+  o << line << "\n";
+  std::map<std::string, int> renumber;
+  while (std::getline(in, line)) {
+    const std::string c = line.substr(0, line.find(','));
+    if (keep.count(c) == 0) continue;
+    const int k = renumber.emplace(c, static_cast<int>(renumber.size())).first->second;
+    o << k << line.substr(line.find(',')) << "\n";
+  }
+}
+
 }  // namespace
 
 TEST_CASE("eval writes one row per case and draws the requested cases", "[cli][eval]") {
@@ -120,14 +137,10 @@ TEST_CASE("sampled actions of a checkpoint are labelled apart from greedy ones a
           "[cli][eval]") {
   const fs::path out = fresh_dir("sampled");
   const fs::path tc = out / "tc";
-  fs::create_directories(tc);
   // The first 20 cases of the N = 2 set: enough to run, quick to evaluate.
-  {
-    std::ifstream in(kShared / "data/testcases/agents_02.csv");
-    std::ofstream o(tc / "agents_02.csv");
-    std::string line;
-    for (int i = 0; i < 41 && std::getline(in, line); ++i) o << line << "\n";
-  }
+  std::set<std::string> first20;
+  for (int c = 0; c < 20; ++c) first20.insert(std::to_string(c));
+  write_n2_cases(tc, first20);
   const std::string model = std::string(CASRL_SOURCE_DIR) + "/models/casrl-cpu.ckpt";
   const std::string base = "eval --policy ckpt:" + model + " --agents 2 --threads 1 --testcases " + tc.string() +
                            " --out " + out.string();
@@ -161,23 +174,8 @@ TEST_CASE("sampled actions of a checkpoint are labelled apart from greedy ones a
 TEST_CASE("explain-stuck accounts for every stuck agent of the table with its last decision", "[cli][eval]") {
   const fs::path out = fresh_dir("explain");
   const fs::path tc = out / "tc";
-  fs::create_directories(tc);
-  // Cases of the N = 2 set where the committed model has stood still (and two where it has not), renumbered.
-  {
-    std::ifstream in(kShared / "data/testcases/agents_02.csv");
-    std::ofstream o(tc / "agents_02.csv");
-    std::string line;
-    std::getline(in, line);
-    o << line << "\n";
-    const std::set<std::string> keep = {"0", "1", "214", "223", "376", "408", "413"};
-    std::map<std::string, int> renumber;
-    while (std::getline(in, line)) {
-      const std::string c = line.substr(0, line.find(','));
-      if (keep.count(c) == 0) continue;
-      const int k = renumber.emplace(c, static_cast<int>(renumber.size())).first->second;
-      o << k << line.substr(line.find(',')) << "\n";
-    }
-  }
+  // Cases of the N = 2 set where the committed model has stood still (and two where it has not).
+  write_n2_cases(tc, {"0", "1", "214", "223", "376", "408", "413"});
   const std::string model = std::string(CASRL_SOURCE_DIR) + "/models/casrl-cpu.ckpt";
   const Result r = run("eval --policy ckpt:" + model + " --agents 2 --threads 1 --explain-stuck --testcases " +
                        tc.string() + " --out " + out.string());
