@@ -434,6 +434,7 @@ PolicyServer::PolicyServer(const ServerOptions& opt) : impl_(std::make_unique<Im
 }
 
 PolicyServer::~PolicyServer() {
+  teardown_.arm();
   Impl& m = *impl_;
   // Answer what is queued, then stop taking requests, then the sources and the stats.
   m.done.store(true);

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "config/casrl.pb.h"
+#include "core/teardown_deadline.h"
 
 namespace casrl::policy_server {
 
@@ -61,6 +62,7 @@ class PolicyServer {
   struct Impl;
 
  private:
+  TeardownDeadline teardown_{"policy server"};  // before impl_: bounds its (DDS entities') destruction
   std::unique_ptr<Impl> impl_;
 };
 

@@ -9,17 +9,17 @@
 
 namespace casrl {
 
-void TeardownDeadline::arm(double seconds) {
+void TeardownDeadline::arm(double seconds, int exit_code) {
   std::lock_guard<std::mutex> lock(mu_);
   if (watcher_.joinable()) return;
-  watcher_ = std::thread([this, seconds] {
+  watcher_ = std::thread([this, seconds, exit_code] {
     std::unique_lock<std::mutex> lk(mu_);
     if (cv_.wait_for(lk, std::chrono::duration<double>(seconds), [this] { return done_; })) return;
     spdlog::error("{}: shutdown did not finish within {:.0f} s (a DDS entity deletion blocked inside Fast DDS, "
                   "e.g. eProsima/Fast-DDS#6502); exiting without it",
                   what_, seconds);
     spdlog::default_logger()->flush();
-    std::_Exit(kExitFailure);
+    std::_Exit(exit_code);
   });
 }
 

@@ -3,11 +3,14 @@
 // thread and the event thread waiting on each other, eProsima/Fast-DDS#6502); the process would then never exit,
 // and a fleet, a Slurm step or a test would wait on it forever. Declared as a service's first member and armed in
 // its destructor's body, it lets the other members be destroyed and, if that has not finished in time, logs what
-// happened and ends the process with kExitFailure. Disarmed (its thread joined) when destroyed itself.
+// happened and ends the process with kExitFailure (or the code given to arm(): a tool that has already reported
+// its result keeps that result's code). Disarmed (its thread joined) when destroyed itself.
 #include <condition_variable>
 #include <mutex>
 #include <string>
 #include <thread>
+
+#include "core/error.h"
 
 namespace casrl {
 
@@ -20,8 +23,8 @@ class TeardownDeadline {
   TeardownDeadline(const TeardownDeadline&) = delete;
   TeardownDeadline& operator=(const TeardownDeadline&) = delete;
 
-  // Starts the clock (once; later calls do nothing).
-  void arm(double seconds = kDefault_s);
+  // Starts the clock (once; later calls do nothing). On expiry the process ends with `exit_code`.
+  void arm(double seconds = kDefault_s, int exit_code = kExitFailure);
 
  private:
   std::string what_;

@@ -10,11 +10,13 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <memory>
 #include <thread>
 
 #include "config/config.h"
 #include "core/error.h"
+#include "core/teardown_deadline.h"
 #include "rl/learner_core.h"
 #include "rl/experience.h"
 #include "transport/channels.h"
@@ -64,6 +66,11 @@ int main(int argc, char** argv) {
   std::string write_list = "weights,stats,trajectories,status,commands";
   app.add_option("--write", write_list, "topics to inject into (weights,stats,trajectories,status,commands)");
   CLI11_PARSE(app, argc, argv);
+
+  // First, so it is destroyed last. Its participant joins the handshake watchdog, which may be re-creating it (a
+  // foreign identity never authenticates), and deleting DDS entities can block inside Fast DDS 2.9
+  // (eProsima/Fast-DDS#6502): bounded, so the test reads a result instead of waiting on a process that never ends.
+  casrl::TeardownDeadline teardown("security_probe");
 
   transport::DdsOptions opt(domain);
   if (!plain) {
@@ -181,5 +188,7 @@ int main(int argc, char** argv) {
              "written={} remote_matches={} refused={}\n",
              weights.load(), stats.load(), traj.load(), status.load(), commands.load(), written, matched - own,
              refused.empty() ? "none" : refused);
+  std::fflush(stdout);  // the result stands even if the teardown is cut short (std::_Exit flushes nothing)
+  teardown.arm(20.0, 0);
   return 0;
 }

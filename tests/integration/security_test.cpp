@@ -210,6 +210,7 @@ TEST_CASE("outsiders and a worker's credentials beyond its grant read nothing an
   for (const char* k : {"foreign", "plain", "impostor", "impostor-fleet-ca", "expired", "future", "worker-creds",
                         "forged-grant", "revoked", "expired-preflight"}) {
     const auto st = f.proc(k).wait(60);
+    INFO(k << " did not end in 60 s; its log:\n" << casrl::testing::tail(f.log(k)));
     REQUIRE(st.has_value());
     r[k] = parse_probe(f.log(k), *st);
   }

@@ -1,5 +1,5 @@
-// TeardownDeadline: a teardown that hangs ends the process with kExitFailure once the deadline passes; one that
-// finishes disarms it (the process goes on and exits as it chooses). Each case runs in a forked child.
+// TeardownDeadline: a teardown that hangs ends the process with kExitFailure (or the code it was armed with) once
+// the deadline passes; one that finishes disarms it (the process goes on and exits as it chooses). Each case runs in a forked child.
 #include <catch2/catch.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -47,6 +47,18 @@ TEST_CASE("a teardown that hangs past its deadline ends the process with the fai
   });
   CHECK(r.exit_code == casrl::kExitFailure);
   CHECK(r.took_s >= 0.3);
+  CHECK(r.took_s < 30);
+}
+
+TEST_CASE("a tool that has reported its result keeps that result's exit code when its teardown hangs", "[core]") {
+  const ChildResult r = run_child([] {
+    casrl::TeardownDeadline d("probe");
+    d.arm(0.2, 3);
+    std::this_thread::sleep_for(std::chrono::seconds(60));
+    ::_exit(0);
+  });
+  CHECK(r.exit_code == 3);
+  CHECK(r.took_s >= 0.2);
   CHECK(r.took_s < 30);
 }
 
