@@ -5,6 +5,10 @@ add_compile_options(-ffp-contract=off)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   if(CASRL_NATIVE)
     add_compile_options(-march=native)
+    # Other instruction sets bring g++ 12 false positives the AVX2 build does not see (inside its own
+    # avx512fintrin.h, under Eigen; a null dereference in std::string): as errors they stopped every
+    # -DCASRL_NATIVE=ON build on an AVX-512 machine. They stay warnings here; the portable build keeps -Werror.
+    set(CASRL_WERROR OFF)
   else()
     # Release builds must run on any x86-64 machine with AVX2.
     add_compile_options(-march=x86-64-v3)
@@ -21,6 +25,15 @@ function(casrl_warnings target)
   if(CASRL_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+endfunction()
+
+# casrl_hot_path(<target>): -O3 for a target whose loops carry training and acting (in optimised builds). g++ 12's
+# -O2 vectorises only loops that need no epilogue or run-time check; -O3 does the rest (measured: docs/benchmarks.md,
+# session 11). -ffp-contract=off and no -ffast-math, so the results are the same bits.
+# At -O3 g++ 12 also reports its own library code: std::string's memcpy (-Wrestrict, GCC bug 105329) and
+# std::vector's construction (-Wnull-dereference, as in CLI11 below); -Werror would make them fatal.
+function(casrl_hot_path target)
+  target_compile_options(${target} PRIVATE "$<$<CONFIG:Release,RelWithDebInfo>:-O3;-Wno-restrict;-Wno-null-dereference>")
 endfunction()
 
 # casrl_library(<name> SOURCES ... DEPS ...): one small library per component of common/.
