@@ -460,6 +460,7 @@ class LearnerService {
 
   TeardownDeadline teardown_{"learner"};  // first member: destroyed last
   LearnerOptions opt_;
+  RunFolderLock run_lock_;  // before s_: held before the checkpoint is read
   rl::LearnerSession s_;
   const fs::path ckpt_path_;
   rl::Checkpointer checkpointer_;
@@ -499,6 +500,7 @@ rl::LearnerSession open_session(const config::TrainConfig& cfg_in, const Learner
 
 LearnerService::LearnerService(const config::TrainConfig& cfg, const LearnerOptions& opt)
     : opt_(opt),
+      run_lock_(opt.run_dir),
       s_(open_session(cfg, opt, opt.run_dir / rl::kCheckpointName)),
       ckpt_path_(opt.run_dir / rl::kCheckpointName),
       checkpointer_(ckpt_path_, s_.cfg.checkpoint_every()),

@@ -21,4 +21,21 @@ void ensure_writable_dir(const std::filesystem::path& dir);
 // Reads a whole file; throws InputError naming the path when it is missing or unreadable.
 std::string read_file(const std::filesystem::path& path);
 
+// Exclusive use of a run folder for as long as the object lives: two trainers (or learners) in one folder would
+// interleave their checkpoints and logs, and one would delete the other's half-written checkpoint as a leftover.
+// An flock(2) on DIR/.casrl-lock, which the kernel releases when the process ends in any way (SIGKILL too), so a
+// crash never leaves a stale lock; the file holds the owner's pid for the message. Creates DIR (OutputError when it
+// cannot); throws UsageError naming the folder and the owner's pid when another process holds it.
+class RunFolderLock {
+ public:
+  static constexpr const char* kFileName = ".casrl-lock";
+  explicit RunFolderLock(const std::filesystem::path& dir);
+  ~RunFolderLock();
+  RunFolderLock(const RunFolderLock&) = delete;
+  RunFolderLock& operator=(const RunFolderLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 }  // namespace casrl

@@ -154,7 +154,7 @@ Trainer::~Trainer() = default;
 
 TrainSummary Trainer::run() {
   Impl& m = *impl_;
-  ensure_writable_dir(m.opt.run_dir);
+  const RunFolderLock run_lock(m.opt.run_dir);  // before anything in the folder is read, moved or removed
   const fs::path ckpt = m.opt.run_dir / kCheckpointName;
   const fs::path log_path = m.opt.run_dir / "train_log.csv";
   if (m.opt.updates >= 0) m.cfg.set_updates(m.opt.updates);

@@ -11,6 +11,8 @@
 #include <string>
 
 #include "../support/cli.h"
+#include "core/error.h"
+#include "core/fs.h"
 
 namespace fs = std::filesystem;
 
@@ -20,6 +22,7 @@ const std::string& kCli = casrl::testing::cli_path();
 
 using Result = casrl::testing::CliResult;
 Result run(const std::string& args) { return casrl::testing::run_cli(args); }
+using casrl::testing::run_command;
 
 std::string slurp(const fs::path& p) {
   std::stringstream ss;
@@ -82,6 +85,39 @@ TEST_CASE("train, inspect, plot and evaluate a checkpoint", "[cli][train]") {
   CHECK(bad.code == 3);
   CHECK(bad.output.find("bad.ckpt") != std::string::npos);
   CHECK(run("eval --policy ckpt:" + (dir / "bad.ckpt").string() + " --agents 2 --out " + (dir / "e2").string()).code == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a run folder in use by another process is refused by train and the learner, and nothing in it changes", "[cli][train]") {
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_train_lock_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  REQUIRE(run("train --preset tiny --updates 2 --run-dir " + dir.string()).code == 0);
+  const std::string ckpt = slurp(dir / "checkpoint.ckpt"), log = slurp(dir / "train_log.csv");
+  // A partial checkpoint write of the holder: the refused process must not remove it as a leftover.
+  const fs::path partial = dir / ".checkpoint.ckpt.tmp123456";
+  std::ofstream(partial) << "half";
+  const std::string pid = std::to_string(::getpid());
+  {
+    const casrl::RunFolderLock held(dir);  // this process plays the running trainer
+    const Result t = run("train --preset tiny --resume --updates 4 --run-dir " + dir.string());
+    INFO(t.output);
+    CHECK(t.code == casrl::kExitUsage);
+    CHECK(t.output.find("run folder " + dir.string() + " is in use by another casrl process (pid " + pid + ")") !=
+          std::string::npos);
+    const Result l = run_command(std::string(CASRL_BINARY_DIR) + "/learner/casrl-learner --preset tiny --updates 4 "
+                                 "--domain 231 --run-dir " + dir.string());
+    INFO(l.output);
+    CHECK(l.code == casrl::kExitUsage);
+    CHECK(l.output.find("is in use by another casrl process (pid " + pid + ")") != std::string::npos);
+    CHECK(slurp(dir / "checkpoint.ckpt") == ckpt);
+    CHECK(slurp(dir / "train_log.csv") == log);
+    CHECK(fs::exists(partial));
+  }
+  // Released (as the kernel releases it when its holder dies): the run resumes.
+  const Result t = run("train --preset tiny --resume --updates 4 --run-dir " + dir.string());
+  INFO(t.output);
+  CHECK(t.code == 0);
+  CHECK(t.output.find("resumed from") != std::string::npos);
   fs::remove_all(dir);
 }
 

@@ -19,14 +19,17 @@ struct CliResult {
   std::string output;
 };
 
-inline CliResult run_cli(const std::string& args) {
-  FILE* p = ::popen((cli_path() + " " + args + " 2>&1").c_str(), "r");
-  if (p == nullptr) throw std::runtime_error("popen failed for casrl " + args);
+// Any command line (a shell runs it), stdout and stderr together.
+inline CliResult run_command(const std::string& command) {
+  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+  if (p == nullptr) throw std::runtime_error("popen failed for " + command);
   std::string out;
   std::array<char, 4096> buf{};
   while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
   const int status = ::pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
+
+inline CliResult run_cli(const std::string& args) { return run_command(cli_path() + " " + args); }
 
 }  // namespace casrl::testing
