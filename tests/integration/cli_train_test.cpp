@@ -104,8 +104,9 @@ TEST_CASE("a run folder in use by another process is refused by train and the le
     CHECK(t.code == casrl::kExitUsage);
     CHECK(t.output.find("run folder " + dir.string() + " is in use by another casrl process (pid " + pid + ")") !=
           std::string::npos);
+    // (--minutes: a learner that wrongly started would wait for workers; this bounds the test instead)
     const Result l = run_command(std::string(CASRL_BINARY_DIR) + "/learner/casrl-learner --preset tiny --updates 4 "
-                                 "--domain 231 --run-dir " + dir.string());
+                                 "--minutes 0.1 --domain 231 --run-dir " + dir.string());
     INFO(l.output);
     CHECK(l.code == casrl::kExitUsage);
     CHECK(l.output.find("is in use by another casrl process (pid " + pid + ")") != std::string::npos);
