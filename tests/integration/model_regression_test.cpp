@@ -20,8 +20,8 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     int n;
     int collisions, stuck, successes;
   };
-  // docs/results.md (stage 2, update 14600): N=2 1.0 = 0.0 + 1.0 (495 at goal); N=4 7.6 = 0.0 + 7.6 (462 at goal).
-  for (const Row r : {Row{2, 0, 5, 495}, Row{4, 0, 38, 462}}) {
+  // docs/results.md (stage 2, update 21500): N=2 0.4 = 0.0 + 0.4 (498 at goal); N=4 6.8 = 0.4 + 6.4 (467 at goal).
+  for (const Row r : {Row{2, 0, 2, 498}, Row{4, 2, 32, 467}}) {
     const auto cases = casrl::sim::load_test_cases(
         casrl::sim::test_case_path(fs::path(CASRL_SHARED_DIR) / "data" / "testcases", r.n));
     ev::EvalOptions opt;
