@@ -3,6 +3,8 @@
 // Keep this out of public headers (heavy templates).
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdint>
+#include <stdexcept>
 #include <vector>
 
 #include "snn/params.h"
@@ -102,15 +104,23 @@ inline void neuron_step(Spike k, S lam, bool first, const S* v_prev, const S* s_
   }
 }
 
-// Backward through time of a reset neuron (surrogate gradients, differentiated reset) on raw arrays holding
-// T consecutive steps of n values each. g: in = dL/ds_t from downstream layers at step t; out = dL/dc_t.
+// A buffer aligned like Eigen's own matrices (EIGEN_MAX_ALIGN_BYTES).
+template <class S>
+using AlignedBuffer = std::vector<S, Eigen::aligned_allocator<S>>;
+
 // out[i] = surrogate(k, v[i]) for n values, with Eigen's vectorised exp (std::exp in a loop is scalar: the
 // surrogate was most of neuron_backward's time). Agrees with surrogate() to a few ulp.
+// out must be aligned like an Eigen matrix: into an unaligned buffer Eigen computes the first elements up to the
+// alignment boundary with the scalar std::exp, whose bits differ from the vector exp's, so the result would depend
+// on where the allocator put the buffer (it made two-thread training non-reproducible in AVX-512 builds).
 template <class S>
 void surrogates(Spike k, const S* v, S* out, std::size_t n) {
   using A = Eigen::Array<S, Eigen::Dynamic, 1>;
+  if (reinterpret_cast<std::uintptr_t>(out) % EIGEN_MAX_ALIGN_BYTES != 0) {
+    throw std::logic_error("snn::detail::surrogates: the output buffer is not aligned to EIGEN_MAX_ALIGN_BYTES");
+  }
   const Eigen::Map<const A> x(v, static_cast<Eigen::Index>(n));
-  Eigen::Map<A> y(out, static_cast<Eigen::Index>(n));
+  Eigen::Map<A, Eigen::AlignedMax> y(out, static_cast<Eigen::Index>(n));
   switch (k) {
     case Spike::R:
       y = ((x - S(0.5)).abs() < S(0.5)).template cast<S>();
@@ -126,10 +136,12 @@ void surrogates(Spike k, const S* v, S* out, std::size_t n) {
   }
 }
 
+// Backward through time of a reset neuron (surrogate gradients, differentiated reset) on raw arrays holding
+// T consecutive steps of n values each. g: in = dL/ds_t from downstream layers at step t; out = dL/dc_t.
 template <class S>
 void neuron_backward(Spike k, S lam, int T, std::size_t n, const S* v, const S* s, S* g) {
   // Scratch reused across calls: large first-touch allocations cost more than the scan itself.
-  thread_local std::vector<S> gv_next, sg;
+  thread_local AlignedBuffer<S> gv_next, sg;
   gv_next.resize(n);
   sg.resize(n);
   S* gn = gv_next.data();
