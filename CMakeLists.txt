@@ -10,11 +10,13 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(CASRL_NATIVE "Tune for this CPU (-march=native) instead of portable x86-64 + AVX2" OFF)
+set(CASRL_ISA "x86-64-v3" CACHE STRING "Instruction set: x86-64-v3 (portable, AVX2), x86-64-v4 (AVX-512) or native")
 option(CASRL_WERROR "Treat warnings in casrl's own code as errors" ON)
 option(CASRL_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(CASRL_FUZZ "Build the libFuzzer targets in tests/fuzz/ (preset fuzz: clang-14)" OFF)
 
 include(cmake/CasrlOptions.cmake)
+include(cmake/CasrlIsaVariant.cmake)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
@@ -47,3 +49,4 @@ endif()
 if(CASRL_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+casrl_isa_variant_targets()

@@ -2,16 +2,24 @@
 # Bit-exact agreement with the reference simulator needs no FMA contraction (spec 1.11); Eigen still
 # uses explicit FMA intrinsics in its kernels, which is not contraction.
 add_compile_options(-ffp-contract=off)
+# CASRL_ISA: the instruction set of this tree. Release builds must run on any x86-64 machine with AVX2 (x86-64-v3);
+# x86-64-v4 (AVX-512) is the training variant a v3 build hands `casrl train` and the learner to on CPUs that have
+# it (CASRL_ISA_VARIANT_OF, below); native is -march=native.
+if(CASRL_NATIVE)
+  set(CASRL_ISA native)
+endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  if(CASRL_NATIVE)
-    add_compile_options(-march=native)
+  if(NOT CASRL_ISA MATCHES "^(x86-64-v3|x86-64-v4|native)$")
+    message(FATAL_ERROR "CASRL_ISA must be x86-64-v3, x86-64-v4 or native, not '${CASRL_ISA}'")
+  endif()
+  add_compile_options(-march=${CASRL_ISA})
+  if(NOT CASRL_ISA STREQUAL "x86-64-v3")
     # Other instruction sets bring g++ 12 false positives the AVX2 build does not see (inside its own
     # avx512fintrin.h, under Eigen; a null dereference in std::string): as errors they stopped every
-    # -DCASRL_NATIVE=ON build on an AVX-512 machine. They stay warnings here; the portable build keeps -Werror.
+    # AVX-512 build. They stay warnings there; the portable build keeps -Werror. The most frequent, "'__Y' may be
+    # used uninitialized" from the `__Y = __Y` idiom of avx512fintrin.h (over a thousand per build), is off.
     set(CASRL_WERROR OFF)
-  else()
-    # Release builds must run on any x86-64 machine with AVX2.
-    add_compile_options(-march=x86-64-v3)
+    add_compile_options(-Wno-maybe-uninitialized)
   endif()
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG")

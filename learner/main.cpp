@@ -5,12 +5,14 @@
 #include "config/config.h"
 #include "core/cli_main.h"
 #include "core/error.h"
+#include "core/isa_variant.h"
 #include "core/signals.h"
 #include "learner_service.h"
 #include "transport/dds.h"
 #include "transport/process_options.h"
 
 int main(int argc, char** argv) {
+  casrl::exec_isa_variant(argv);  // the AVX-512 copy where the CPU has one (core/isa_variant.h)
   CLI::App app{"casrl-learner: PPO/STBP learner fed by rollout workers over DDS"};
   casrl::transport::ProcessOptions common;
   common.run_dir = "runs/fleet";

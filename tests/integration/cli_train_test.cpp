@@ -11,8 +11,10 @@
 #include <string>
 
 #include "../support/cli.h"
+#include "config/checkpoint.h"
 #include "core/error.h"
 #include "core/fs.h"
+#include "core/isa_variant.h"
 
 namespace fs = std::filesystem;
 
@@ -152,5 +154,55 @@ TEST_CASE("bench train runs both binaries alternately and prints their samples p
   const Result missing = run("bench train --baseline " + (dir / "no-such-casrl").string() + " --preset tiny");
   CHECK(missing.code != 0);
   CHECK(missing.output.find("does not exist") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("training runs the AVX-512 copy on CPUs that have it and resumes exactly there", "[cli][train][isa]") {
+  const std::string copy = casrl::isa_variant_path(kCli);
+  const bool cpu_v4 = casrl::cpu_has_x86_64_v4();
+#if CASRL_EXPECT_ISA_V4
+  REQUIRE(fs::exists(copy));  // this tree builds the copies (CASRL_ISA_VARIANTS, on an AVX-512 machine)
+#endif
+  const bool switches = cpu_v4 && fs::exists(copy);
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_isa_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  // Two threads: the case a buffer's alignment once made irreproducible in AVX-512 code (snn_neuron_test).
+  const std::string args = " --preset tiny --set threads=2";
+  const Result a3 = run("train" + args + " --updates 3 --run-dir " + (dir / "a").string());
+  INFO(a3.output);
+  REQUIRE(a3.code == 0);
+  CHECK((a3.output.find("running the x86-64-v4 copy") != std::string::npos) == switches);
+  const Result a5 = run("train" + args + " --updates 5 --resume --run-dir " + (dir / "a").string());
+  INFO(a5.output);
+  REQUIRE(a5.code == 0);
+  const Result b5 = run("train" + args + " --updates 5 --run-dir " + (dir / "b").string());
+  INFO(b5.output);
+  REQUIRE(b5.code == 0);
+  const casrl::config::Checkpoint ca = casrl::config::read_checkpoint(dir / "a" / "checkpoint.ckpt");
+  const casrl::config::Checkpoint cb = casrl::config::read_checkpoint(dir / "b" / "checkpoint.ckpt");
+  CHECK(ca.update() == 5);
+  REQUIRE(ca.actor_size() == cb.actor_size());
+  for (int i = 0; i < ca.actor_size(); ++i) CHECK(ca.actor(i).data() == cb.actor(i).data());
+  REQUIRE(ca.critic_size() == cb.critic_size());
+  for (int i = 0; i < ca.critic_size(); ++i) CHECK(ca.critic(i).data() == cb.critic(i).data());
+  REQUIRE(ca.adam().m_size() == cb.adam().m_size());
+  for (int i = 0; i < ca.adam().m_size(); ++i) CHECK(ca.adam().m(i).data() == cb.adam().m(i).data());
+  for (int i = 0; i < ca.adam().v_size(); ++i) CHECK(ca.adam().v(i).data() == cb.adam().v(i).data());
+
+  // CASRL_ISA=x86-64-v3 keeps the portable code; a value casrl does not know is refused before anything runs.
+  const Result v3 = run_command("CASRL_ISA=x86-64-v3 " + kCli + " train" + args + " --updates 1 --run-dir " +
+                                (dir / "c").string());
+  INFO(v3.output);
+  CHECK(v3.code == 0);
+  CHECK(v3.output.find("x86-64-v4 copy") == std::string::npos);
+  const Result bad = run_command("CASRL_ISA=avx512 " + kCli + " train" + args + " --updates 1 --run-dir " +
+                                 (dir / "d").string());
+  CHECK(bad.code == 2);
+  CHECK(bad.output.find("CASRL_ISA='avx512'") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "d"));
+  // Other commands never switch: evaluation numbers do not depend on the CPU.
+  const Result ev = run("eval --policy orca --agents 2 --out " + (dir / "eval").string());
+  CHECK(ev.code == 0);
+  CHECK(ev.output.find("x86-64-v4 copy") == std::string::npos);
   fs::remove_all(dir);
 }

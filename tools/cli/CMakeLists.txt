@@ -4,8 +4,11 @@ add_executable(casrl_cli main.cpp cli_util.cpp cmd_eval.cpp cmd_bench.cpp cmd_tr
 set_target_properties(casrl_cli PROPERTIES OUTPUT_NAME casrl)
 target_link_libraries(casrl_cli PRIVATE casrl::core casrl::snn casrl::sim casrl::eval casrl::rl casrl::config casrl::transport casrl::metrics casrl_policy_core casrl::security CLI11::CLI11 spdlog::spdlog
   nlohmann_json::nlohmann_json)
-# The fleet launcher starts these; build them with the CLI.
-add_dependencies(casrl_cli casrl_learner casrl_worker casrl_policy_server)
+# The fleet launcher starts these; build them with the CLI (not in the nested x86-64-v4 tree, which builds only
+# the CLI and the learner: cmake/CasrlIsaVariant.cmake).
+if(NOT CASRL_ISA_VARIANT_OF)
+  add_dependencies(casrl_cli casrl_learner casrl_worker casrl_policy_server)
+endif()
 target_compile_definitions(casrl_cli PRIVATE CASRL_DEFAULT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   CASRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 casrl_warnings(casrl_cli)

@@ -2,10 +2,12 @@
 
 #include <cstdlib>
 #include <exception>
+#include <string_view>
 
 #include "commands.h"
 #include "core/cli_main.h"
 #include "core/error.h"
+#include "core/isa_variant.h"
 
 namespace casrl::cli {
 
@@ -17,6 +19,9 @@ std::filesystem::path shared_dir() {
 }  // namespace casrl::cli
 
 int main(int argc, char** argv) {
+  // Training runs in the AVX-512 copy where the CPU has one; every other command stays portable, so evaluation
+  // numbers do not depend on the CPU (core/isa_variant.h).
+  if (argc > 1 && std::string_view(argv[1]) == "train") casrl::exec_isa_variant(argv);
   CLI::App app{"casrl: spiking-neural-network collision avoidance (simulator, evaluation, training, fleets)"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
