@@ -9,7 +9,10 @@ bool keep_freed_memory() {
   constexpr int kTrimThresholdBytes = 1 << 30;
   const bool mmap_ok = ::mallopt(M_MMAP_THRESHOLD, kMmapThresholdBytes) == 1;
   const bool trim_ok = ::mallopt(M_TRIM_THRESHOLD, kTrimThresholdBytes) == 1;
-  return mmap_ok && trim_ok;
+  // Blocks past even that threshold (the paper widths' caches, tens of MB per layer) would still be mmap'ed and
+  // munmap'ed per minibatch: no mmap at all, so that they are reused from the heap too.
+  const bool no_mmap_ok = ::mallopt(M_MMAP_MAX, 0) == 1;
+  return mmap_ok && trim_ok && no_mmap_ok;
 }
 
 }  // namespace casrl
