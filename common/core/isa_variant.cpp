@@ -1,6 +1,7 @@
 #include "core/isa_variant.h"
 
 #include <spdlog/spdlog.h>
+#include <sys/prctl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -39,6 +40,15 @@ bool cpu_has_x86_64_v4() {
 
 std::string isa_variant_path(const std::string& exe) { return exe + "." + kV4; }
 
+std::string process_name_for(const std::string& exe) {
+  std::string name = fs::path(exe).filename().string();
+  const std::string suffix = std::string(".") + kV4;
+  if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
+    name.resize(name.size() - suffix.size());
+  }
+  return name;
+}
+
 IsaChoice choose_isa_variant(const std::string& build, bool cpu_v4, bool variant_exists, const char* env) {
   const std::string want = env != nullptr ? env : "";
   if (!want.empty() && want != kV3 && want != kV4) {
@@ -58,6 +68,10 @@ void exec_isa_variant(char** argv) {
   if (ec) {
     spdlog::debug("instruction set: cannot read /proc/self/exe ({}); staying on {}", ec.message(), build_isa());
     return;
+  }
+  if (std::string(build_isa()) == kV4) {
+    // The copy: keep the portable executable's process name (the kernel keeps 15 characters of it).
+    ::prctl(PR_SET_NAME, process_name_for(self.string()).substr(0, 15).c_str(), 0, 0, 0);
   }
   const std::string variant = isa_variant_path(self.string());
   const bool exists = ::access(variant.c_str(), X_OK) == 0;

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string>
 
+#include "../support/checkpoint_match.h"
 #include "../support/cli.h"
 #include "config/checkpoint.h"
 #include "core/error.h"
@@ -181,13 +182,14 @@ TEST_CASE("training runs the AVX-512 copy on CPUs that have it and resumes exact
   const casrl::config::Checkpoint ca = casrl::config::read_checkpoint(dir / "a" / "checkpoint.ckpt");
   const casrl::config::Checkpoint cb = casrl::config::read_checkpoint(dir / "b" / "checkpoint.ckpt");
   CHECK(ca.update() == 5);
-  REQUIRE(ca.actor_size() == cb.actor_size());
-  for (int i = 0; i < ca.actor_size(); ++i) CHECK(ca.actor(i).data() == cb.actor(i).data());
-  REQUIRE(ca.critic_size() == cb.critic_size());
-  for (int i = 0; i < ca.critic_size(); ++i) CHECK(ca.critic(i).data() == cb.critic(i).data());
-  REQUIRE(ca.adam().m_size() == cb.adam().m_size());
-  for (int i = 0; i < ca.adam().m_size(); ++i) CHECK(ca.adam().m(i).data() == cb.adam().m(i).data());
-  for (int i = 0; i < ca.adam().v_size(); ++i) CHECK(ca.adam().v(i).data() == cb.adam().v(i).data());
+  casrl::testing::check_same_training_state(ca, cb);
+
+  // The copy's process keeps the name `casrl` (what ps, pgrep -x and the fleet scripts look for).
+  const Result comm = run_command("(" + kCli + " train" + args + " --updates 100000 --minutes 0.1 --run-dir " +
+                                  (dir / "e").string() + " >/dev/null 2>&1 & p=$!; sleep 2; echo \"comm=$(cat /proc/$p/comm)\"; " +
+                                  "wait $p)");
+  INFO(comm.output);
+  CHECK(comm.output.find("comm=casrl\n") != std::string::npos);
 
   // CASRL_ISA=x86-64-v3 keeps the portable code; a value casrl does not know is refused before anything runs.
   const Result v3 = run_command("CASRL_ISA=x86-64-v3 " + kCli + " train" + args + " --updates 1 --run-dir " +

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "../support/checkpoint_match.h"
 #include "config/checkpoint.h"
 #include "config/config.h"
 #include "core/error.h"
@@ -42,14 +43,7 @@ void check_resume_exact(const cfgns::TrainConfig& c, const std::string& name) {
   const cfgns::Checkpoint ca = cfgns::read_checkpoint(a / rl::Trainer::kCheckpointName);
   const cfgns::Checkpoint cb = cfgns::read_checkpoint(b / rl::Trainer::kCheckpointName);
   CHECK(ca.update() == 5);
-  REQUIRE(ca.actor_size() == cb.actor_size());
-  for (int i = 0; i < ca.actor_size(); ++i) CHECK(ca.actor(i).data() == cb.actor(i).data());
-  REQUIRE(ca.critic_size() == cb.critic_size());
-  for (int i = 0; i < ca.critic_size(); ++i) CHECK(ca.critic(i).data() == cb.critic(i).data());
-  CHECK(ca.adam().step() == cb.adam().step());
-  for (int i = 0; i < ca.adam().m_size(); ++i) CHECK(ca.adam().m(i).data() == cb.adam().m(i).data());
-  for (int i = 0; i < ca.adam().v_size(); ++i) CHECK(ca.adam().v(i).data() == cb.adam().v(i).data());
-  CHECK(ca.rollout_state() == cb.rollout_state());
+  casrl::testing::check_same_training_state(ca, cb);
   fs::remove_all(a);
   fs::remove_all(b);
 }
@@ -88,12 +82,7 @@ TEST_CASE("resuming from a checkpoint continues exactly", "[train][resume]") {
   const cfgns::Checkpoint ca = cfgns::read_checkpoint(a / rl::Trainer::kCheckpointName);
   const cfgns::Checkpoint cb = cfgns::read_checkpoint(b / rl::Trainer::kCheckpointName);
   CHECK(ca.update() == 5);
-  REQUIRE(ca.actor_size() == cb.actor_size());
-  for (int i = 0; i < ca.actor_size(); ++i) CHECK(ca.actor(i).data() == cb.actor(i).data());
-  for (int i = 0; i < ca.critic_size(); ++i) CHECK(ca.critic(i).data() == cb.critic(i).data());
-  CHECK(ca.adam().step() == cb.adam().step());
-  for (int i = 0; i < ca.adam().m_size(); ++i) CHECK(ca.adam().m(i).data() == cb.adam().m(i).data());
-  CHECK(ca.rollout_state() == cb.rollout_state());
+  casrl::testing::check_same_training_state(ca, cb);
   CHECK(ca.stats().samples() == cb.stats().samples());
   // A run folder with a checkpoint is never overwritten without --resume.
   CHECK_THROWS_AS(train(c, b, 6, false), casrl::UsageError);

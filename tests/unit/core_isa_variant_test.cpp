@@ -39,6 +39,11 @@ TEST_CASE("an unknown CASRL_ISA is refused naming it", "[core][isa]") {
 
 TEST_CASE("the copy is named after the executable with the instruction set appended", "[core][isa]") {
   CHECK(casrl::isa_variant_path("/opt/casrl/bin/casrl") == "/opt/casrl/bin/casrl.x86-64-v4");
+  // The copy's process keeps the portable executable's name.
+  CHECK(casrl::process_name_for("/opt/casrl/bin/casrl-learner.x86-64-v4") == "casrl-learner");
+  CHECK(casrl::process_name_for("/opt/casrl/bin/casrl.x86-64-v4") == "casrl");
+  CHECK(casrl::process_name_for("/opt/casrl/bin/casrl-learner") == "casrl-learner");
+  CHECK(casrl::process_name_for(".x86-64-v4") == ".x86-64-v4");
   const std::string isa = casrl::build_isa();
   CHECK((isa == "x86-64-v3" || isa == "x86-64-v4" || isa == "native"));
 }
