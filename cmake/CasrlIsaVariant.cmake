@@ -3,7 +3,8 @@
 # ~1.2x the samples/s, docs/benchmarks.md, session 12). The copy is the same sources built as a nested tree
 # (build/<preset>/isa-v4) with CASRL_ISA=x86-64-v4; only the two executables are built there.
 #   CASRL_ISA_VARIANTS=AUTO  build the copies when this machine has AVX-512 (so that they can be tested here)
-#                     ON     always;  OFF  never (the release preset says AUTO; every other preset OFF)
+#                     ON     always;  OFF  never (the default; the release preset says AUTO, and only x86-64-v3 trees
+#                            build copies, so the native preset that inherits it builds none)
 set(CASRL_ISA_VARIANTS "OFF" CACHE STRING "Build the x86-64-v4 training copies: AUTO (if this CPU has AVX-512), ON or OFF")
 set(CASRL_ISA_VARIANT_OF "" CACHE PATH "Internal: the v3 tree whose x86-64-v4 copies this tree builds")
 
