@@ -20,8 +20,8 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     int n;
     int collisions, stuck, successes;
   };
-  // docs/results.md (stage 2, update 21500): N=2 0.4 = 0.0 + 0.4 (498 at goal); N=4 6.8 = 0.4 + 6.4 (467 at goal).
-  for (const Row r : {Row{2, 0, 2, 498}, Row{4, 2, 32, 467}}) {
+  // docs/results.md (stage 2, update 27200): N=2 1.4 = 0.0 + 1.4 (493 at goal); N=4 5.4 = 0.0 + 5.4 (473 at goal).
+  for (const Row r : {Row{2, 0, 7, 493}, Row{4, 0, 27, 473}}) {
     const auto cases = casrl::sim::load_test_cases(
         casrl::sim::test_case_path(fs::path(CASRL_SHARED_DIR) / "data" / "testcases", r.n));
     ev::EvalOptions opt;
