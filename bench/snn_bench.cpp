@@ -21,11 +21,11 @@ const char* preset_name(std::int64_t i) { return i == 0 ? "paper" : "cpu"; }
 
 Batch<float> make_batch(casrl::SplitMix64& rng, int B, int min_n, int max_n) {
   Batch<float> b;
-  b.B = B;
-  b.N_max = max_n;
-  for (int i = 0; i < B * kHostDim; ++i) b.host.push_back(static_cast<float>(rng.uniform(-1.0, 1.0)));
-  for (int i = 0; i < B; ++i) b.lengths.push_back(static_cast<int>(rng.uniform_int(min_n, max_n)));
-  for (int i = 0; i < B * max_n * kOtherDim; ++i) b.other.push_back(static_cast<float>(rng.uniform(-1.5, 1.5)));
+  for (int s = 0; s < B; ++s) {
+    const auto slot = b.add(static_cast<int>(rng.uniform_int(min_n, max_n)));
+    for (float& v : slot.host) v = static_cast<float>(rng.uniform(-1.0, 1.0));
+    for (float& v : slot.other) v = static_cast<float>(rng.uniform(-1.5, 1.5));
+  }
   return b;
 }
 

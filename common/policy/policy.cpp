@@ -10,7 +10,6 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "policy_internal.h"
-#include "rl/batch_builder.h"
 #include "rl/learner_core.h"
 #include "sim/action.h"
 #include "sim/observation.h"
@@ -28,13 +27,10 @@ struct Policy::Impl {
   sim::World world;
   std::vector<sim::Agent> agents;
   sim::RawObservation raw;
-  sim::NetInput in;
-  rl::BatchBuilder builder;
-  snn::Batch<float> batch;
+  snn::Batch<float> batch;  // network input of each row, in the order of `rows`
   std::vector<float> logits, row;
   std::vector<int> rows;  // state index of each batch row
-  std::vector<sim::NetInput> inputs;  // network input of each batch row
-  std::vector<float> all_logits;      // [rows, K]
+  std::vector<float> all_logits;  // [rows, K]
 };
 
 namespace {
@@ -42,12 +38,7 @@ namespace {
 // One batched forward over every row. FastActor's result for a row does not depend on what else is in the batch
 // (its kernels sum in a fixed order, snn/spike_product.h), so every decision is bit-identical to a single call on
 // the same state: the embedded library and the server answer exactly alike.
-void forward(Policy::Impl& m) {
-  m.builder.clear();
-  for (const auto& in : m.inputs) m.builder.add(in);
-  m.builder.build(m.batch);
-  m.actor->act_logits(m.batch, m.all_logits);
-}
+void forward(Policy::Impl& m) { m.actor->act_logits(m.batch, m.all_logits); }
 
 }  // namespace
 
@@ -178,6 +169,7 @@ void Policy::act(std::span<const RobotState> states, std::span<Decision> out) {
   if (out.size() != states.size()) throw Error("Policy::act: states and decisions differ in size");
   Impl& m = *impl_;
   m.rows.clear();
+  m.batch.clear();
   for (std::size_t i = 0; i < states.size(); ++i) {
     const RobotState& s = states[i];
     Decision& d = out[i];
@@ -209,9 +201,8 @@ void Policy::act(std::span<const RobotState> states, std::span<Decision> out) {
     }
     m.world.restore(m.agents, 0, false);
     sim::observe(m.world, 0, m.max_neighbours, m.raw);
-    sim::normalize(m.raw, sim::NormPrecision::kEval, m.in);
-    m.inputs.resize(m.rows.size() + 1);
-    m.inputs.back() = m.in;
+    const auto slot = m.batch.add(m.raw.num_others);
+    sim::normalize(m.raw, sim::NormPrecision::kEval, slot.host, slot.other);
     m.rows.push_back(static_cast<int>(i));
     d.neighbours_used = m.raw.num_others;
   }

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <numeric>
 
-#include "rl/batch_builder.h"
 
 namespace casrl::rl {
 
@@ -22,6 +21,7 @@ Learner::Learner(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, cons
       p_(params),
       adam_(1e-4, params.adam_beta1, params.adam_beta2, params.adam_eps) {
   pool_ = std::make_unique<WorkerPool>(std::max(1, threads));
+  part_batches_.resize(static_cast<std::size_t>(std::max(1, threads)));
   for (int t = 1; t < threads; ++t) {
     auto r = std::make_unique<Replica>();
     r->actor = snn::make_actor<float>(encoder, actor_cfg);
@@ -58,20 +58,20 @@ std::vector<std::size_t> Learner::split_by_cost(const ReplayMemory& memory, cons
 
 void Learner::grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, const ReplayMemory& memory,
                         const std::vector<std::size_t>& idx, std::size_t begin, std::size_t end, std::size_t total,
-                        double adv_mean, double adv_std, double entropy_coef, UpdateStats& acc) {
-  BatchBuilder bb;
+                        double adv_mean, double adv_std, double entropy_coef, snn::Batch<float>& batch,
+                        UpdateStats& acc) {
+  // The part's samples, gathered from the memory straight into the networks' packed input.
+  batch.clear();
   std::vector<int> actions;
   std::vector<float> old_logp, adv, ret;
   for (std::size_t k = begin; k < end; ++k) {
     const Transition& t = memory.data()[idx[k]];
-    bb.add(t);
+    batch.add(t.host.data(), t.n, t.other.data());
     actions.push_back(t.action);
     old_logp.push_back(t.logp);
     adv.push_back(static_cast<float>((static_cast<double>(t.adv) - adv_mean) / adv_std));
     ret.push_back(t.ret);
   }
-  snn::Batch<float> batch;
-  bb.build(batch);
   std::vector<float> logits, value;
   actor.forward(batch, logits);
   critic.forward(batch, value);
@@ -144,10 +144,12 @@ UpdateStats Learner::update(const ReplayMemory& memory, const UpdateRates& rates
       pool_->run(parts, [&](int r) {
         const std::size_t s0 = cuts[static_cast<std::size_t>(r)], s1 = cuts[static_cast<std::size_t>(r) + 1];
         if (r == 0) {
-          grad_part(actor_, critic_, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef, step_acc);
+          grad_part(actor_, critic_, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef, part_batches_[0],
+                    step_acc);
         } else {
           Replica& rep = *replicas_[static_cast<std::size_t>(r - 1)];
-          grad_part(*rep.actor, *rep.critic, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef, rep.acc);
+          grad_part(*rep.actor, *rep.critic, memory, idx, s0, s1, total, mean, stdev, rates.entropy_coef,
+                    part_batches_[static_cast<std::size_t>(r)], rep.acc);
         }
       });
       for (int r = 1; r < parts; ++r) {

@@ -59,7 +59,7 @@ class Learner {
   // Gradients of the PPO loss on batch rows [begin, end) of `idx`, scaled by (end - begin) / total.
   void grad_part(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, const ReplayMemory& memory,
                  const std::vector<std::size_t>& idx, std::size_t begin, std::size_t end, std::size_t total,
-                 double adv_mean, double adv_std, double entropy_coef, UpdateStats& acc);
+                 double adv_mean, double adv_std, double entropy_coef, snn::Batch<float>& batch, UpdateStats& acc);
 
   // Cut points of [b0, b1) into at most `parts` runs of about equal cost.
   static std::vector<std::size_t> split_by_cost(const ReplayMemory& memory, const std::vector<std::size_t>& idx,
@@ -70,6 +70,7 @@ class Learner {
   PpoParams p_;
   snn::Adam<float> adam_;
   std::vector<std::unique_ptr<Replica>> replicas_;
+  std::vector<snn::Batch<float>> part_batches_;  // one per part: the input gathered from the memory, reused
   std::unique_ptr<WorkerPool> pool_;  // last: its threads stop before anything they use goes
 };
 

@@ -110,7 +110,7 @@ void RolloutCore::flush_segment(std::size_t e, std::size_t a, float bootstrap, b
 int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_version) {
   // 1. One batched forward over every agent of the shared policy that is not done: learning agents sample and
   //    are recorded, greedy ones take the arg-max and are not.
-  builder_.clear();
+  batch_.clear();
   who_.clear();
   for (std::size_t e = 0; e < envs_.size(); ++e) {
     const sim::World& w = envs_[e].world;
@@ -118,22 +118,21 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
       const auto role = envs_[e].roles[static_cast<std::size_t>(i)];
       if ((role != sim::AgentRole::kLearning && role != sim::AgentRole::kGreedy) || w.agent(i).done) continue;
       sim::observe(w, i, cfg_.max_others, raw_);
-      sim::normalize(raw_, sim::NormPrecision::kTrain, net_in_);
-      builder_.add(net_in_);
+      const auto slot = batch_.add(raw_.num_others);
+      sim::normalize(raw_, sim::NormPrecision::kTrain, slot.host, slot.other);
       who_.emplace_back(e, static_cast<std::size_t>(i));
       if (role == sim::AgentRole::kGreedy) continue;
       Transition t;
-      std::copy(net_in_.host, net_in_.host + 4, t.host.begin());
-      t.n = net_in_.n;
-      t.other.assign(net_in_.others.begin(), net_in_.others.begin() + static_cast<std::ptrdiff_t>(t.n) * snn::kOtherDim);
+      std::copy(slot.host.begin(), slot.host.end(), t.host.begin());
+      t.n = raw_.num_others;
+      t.other.assign(slot.other.begin(), slot.other.end());
       t.policy_version = policy_version;
       envs_[e].buffers[static_cast<std::size_t>(i)].steps.push_back(std::move(t));
     }
   }
   std::vector<std::vector<sim::Action>> actions(envs_.size());
   for (std::size_t e = 0; e < envs_.size(); ++e) actions[e].assign(envs_[e].world.agents().size(), sim::Action{});
-  if (builder_.size() > 0) {
-    builder_.build(batch_);
+  if (batch_.B > 0) {
     actor_.act_logits(batch_, logits_);
     critic_.forward(batch_, values_);
     const int k = actor_.n_actions();
@@ -204,13 +203,12 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
   }
   // Segments cut by length bootstrap from V(s') (one batched critic forward); the episode continues.
   if (!need_bootstrap.empty()) {
-    builder_.clear();
+    batch_.clear();
     for (const auto& [e, i] : need_bootstrap) {
       sim::observe(envs_[e].world, static_cast<int>(i), cfg_.max_others, raw_);
-      sim::normalize(raw_, sim::NormPrecision::kTrain, net_in_);
-      builder_.add(net_in_);
+      const auto slot = batch_.add(raw_.num_others);
+      sim::normalize(raw_, sim::NormPrecision::kTrain, slot.host, slot.other);
     }
-    builder_.build(batch_);
     critic_.forward(batch_, values_);
     for (std::size_t r = 0; r < need_bootstrap.size(); ++r) {
       const auto [e, i] = need_bootstrap[r];

@@ -8,9 +8,9 @@
 #include <vector>
 
 #include "core/rng.h"
-#include "rl/batch_builder.h"
 #include "rl/experience.h"
 #include "sim/baseline_policies.h"
+#include "sim/observation.h"
 #include "sim/scenario.h"
 #include "sim/world.h"
 #include "snn/net.h"
@@ -94,13 +94,10 @@ class RolloutCore {
   sim::StaticPolicy static_;
   EpisodeStats stats_;
   // Scratch reused every step.
-  BatchBuilder builder_;
   snn::Batch<float> batch_;
   std::vector<float> logits_, values_;
   std::vector<std::pair<std::size_t, std::size_t>> who_;  // (env, agent) per batch row
   sim::RawObservation raw_;
-  sim::NetInput net_in_;
-  std::vector<sim::NetInput> pending_in_;
 };
 
 }  // namespace casrl::rl

@@ -36,14 +36,13 @@ const std::vector<float>& SnnPolicy::last_probabilities(int agent) const {
 }
 
 void SnnPolicy::decide(const sim::World& world, std::span<const int> agents, std::span<sim::Action> actions) {
-  builder_.clear();
+  batch_.clear();
   const int max_others = opt_.max_others > 0 ? opt_.max_others : std::max(1, world.num_agents() - 1);
   for (int id : agents) {
     sim::observe(world, id, max_others, raw_);
-    sim::normalize(raw_, opt_.norm, in_);
-    builder_.add(in_);
+    const auto slot = batch_.add(raw_.num_others);
+    sim::normalize(raw_, opt_.norm, slot.host, slot.other);
   }
-  builder_.build(batch_);
   actor_->act_logits(batch_, logits_);
   const int k = actor_->n_actions();
   std::vector<float> probs;

@@ -5,7 +5,6 @@
 
 #include "config/casrl.pb.h"
 #include "core/rng.h"
-#include "rl/batch_builder.h"
 #include "sim/observation.h"
 #include "sim/policy.h"
 #include "snn/net.h"
@@ -40,11 +39,9 @@ class SnnPolicy final : public sim::Policy {
   snn::ActorNet<float>* actor_;
   SnnPolicyOptions opt_;
   SplitMix64 rng_;
-  BatchBuilder builder_;
   snn::Batch<float> batch_;
   std::vector<float> logits_;
   sim::RawObservation raw_;
-  sim::NetInput in_;
   std::vector<std::vector<float>> last_probs_;  // [agent][action], with record_probabilities
 };
 

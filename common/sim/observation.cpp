@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 
+#include "core/error.h"
 #include "sim/geometry.h"
 
 namespace casrl::sim {
@@ -70,24 +71,33 @@ void observe(const World& world, int h, int max_others, RawObservation& out) {
   });
   const int k = std::min<int>(max_others, static_cast<int>(cands.size()));
   out.num_others = k;
-  out.others.resize(static_cast<std::size_t>(max_others) * kOtherFields);
-  for (int r = 0; r < max_others; ++r) {
-    const double* src = r < k ? cands[static_cast<std::size_t>(r)].row : kPadRow;
+  out.others.resize(static_cast<std::size_t>(k) * kOtherFields);
+  for (int r = 0; r < k; ++r) {
+    const double* src = cands[static_cast<std::size_t>(r)].row;
     std::copy(src, src + kOtherFields, out.others.begin() + static_cast<std::ptrdiff_t>(r) * kOtherFields);
   }
 }
 
-void normalize(const RawObservation& raw, NormPrecision p, NetInput& out) {
+void normalize(const RawObservation& raw, NormPrecision p, std::span<float> host, std::span<float> others) {
+  const std::size_t rows = static_cast<std::size_t>(raw.num_others) * kOtherFields;
+  if (host.size() != kHostFields || others.size() != rows || raw.others.size() < rows) {
+    throw Error("normalize: " + std::to_string(others.size()) + " values for " + std::to_string(raw.num_others) +
+                " observed agents");
+  }
   for (int i = 0; i < kHostFields; ++i) {
-    out.host[i] = norm_value(raw.host[i], kHostMean[static_cast<std::size_t>(i)],
-                             kHostStd[static_cast<std::size_t>(i)], p);
+    host[static_cast<std::size_t>(i)] = norm_value(raw.host[i], kHostMean[static_cast<std::size_t>(i)],
+                                                   kHostStd[static_cast<std::size_t>(i)], p);
   }
-  out.n = raw.num_others;
-  out.others.resize(raw.others.size());
-  for (std::size_t i = 0; i < raw.others.size(); ++i) {
+  for (std::size_t i = 0; i < rows; ++i) {
     const std::size_t f = i % kOtherFields;
-    out.others[i] = norm_value(raw.others[i], kOtherMean[f], kOtherStd[f], p);
+    others[i] = norm_value(raw.others[i], kOtherMean[f], kOtherStd[f], p);
   }
+}
+
+void normalize(const RawObservation& raw, NormPrecision p, NetInput& out) {
+  out.n = raw.num_others;
+  out.others.resize(static_cast<std::size_t>(out.n) * kOtherFields);
+  normalize(raw, p, std::span<float>(out.host, kHostFields), std::span<float>(out.others));
 }
 
 }  // namespace casrl::sim

@@ -137,7 +137,7 @@ void AtfOnlyActor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   batch.check("actor input");
   Impl& m = *impl_;
   const int T = m.cfg.T;
-  m.lay.build(batch.lengths, batch.N_max);
+  m.lay.build(batch.lengths);
   blocks::pack_other(batch, m.lay, m.X);
   m.ce.resize(m.cfg.emb, m.lay.P);
   detail::linear(this->ps_, m.embed, m.X, m.ce);
@@ -210,7 +210,7 @@ template <class S>
 void SpikeLstmActor<S>::forward(const Batch<S>& batch, std::vector<S>& logits) {
   batch.check("actor input");
   Impl& m = *impl_;
-  m.seq.build(batch.lengths, batch.N_max);
+  m.seq.build(batch.lengths);
   m.lstm.forward(this->ps_, m.seq, blocks::pack_other(batch, m.seq));
   m.Y.resize(m.cfg.emb, m.seq.B);
   for (int b = 0; b < m.seq.B; ++b) m.Y.col(b) = m.lstm.Hh.col(m.seq.last(b));

@@ -45,7 +45,7 @@ class AblationActor : public ActorNet<S> {
   const ParamSet<S>& params() const override { return ps_; }
   void backward(const std::vector<S>& dlogits) override { backward_inputs(dlogits, nullptr, nullptr); }
   // Backward of the last forward given dL/dlogits [B, K]; accumulates into params().grad (call zero_grad first).
-  // dhost [B, 4] / dother [B, N_max, 7] (optional) receive the input gradients (overwritten; 0 at padding).
+  // dhost [B, 4] / dother [P, 7] in the batch's row order (optional) receive the input gradients (overwritten).
   virtual void backward_inputs(const std::vector<S>& dlogits, std::vector<S>* dhost, std::vector<S>* dother) = 0;
 
  protected:

@@ -59,13 +59,14 @@ std::vector<LayerSpikes> Actor<S>::spike_counts() const {
 }
 
 template <class S>
-std::vector<S> Actor<S>::intermediate(const std::string& name, int t) const {
+std::vector<S> Actor<S>::intermediate(const std::string& name, int t, int n_max) const {
   const Cache& c = *cache_;
   if (!c.valid) throw Error("Actor::intermediate called without a forward pass");
   if (t < 0 || t >= cfg_.T) throw Error("Actor::intermediate: step " + std::to_string(t) + " out of range");
   using blocks::uz;
   const blocks::Layout& lay = c.net.lay;
-  const int B = lay.B, N = lay.N_max, P = lay.P, H = cfg_.heads;
+  if (n_max < lay.N_max) throw Error("Actor::intermediate: n_max " + std::to_string(n_max) + " below a sample's length");
+  const int B = lay.B, N = n_max, P = lay.P, H = cfg_.heads;
   auto per_position = [&](const Mat<S>& m) {
     const auto F = static_cast<std::size_t>(m.rows());
     std::vector<S> out(uz(B) * uz(N) * F, S(0));

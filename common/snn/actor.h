@@ -39,17 +39,17 @@ class Actor {
   // Training forward: logits [B, K] row-major (= output membrane after the last step). Caches for backward().
   void forward(const Batch<S>& batch, std::vector<S>& logits);
   // Backward of the last forward given dL/dlogits [B, K]. Accumulates into params().grad (call zero_grad first).
-  // dhost [B, 4] / dother [B, N_max, 7] (optional) receive the input gradients (overwritten; 0 at padding).
+  // dhost [B, 4] / dother [P, 7] in the batch's row order (optional) receive the input gradients (overwritten).
   void backward(const std::vector<S>& dlogits, std::vector<S>* dhost = nullptr, std::vector<S>* dother = nullptr);
 
   // Spike counts of the last forward (layers emb, kv, q, att, a1, g1r, g1z, g1h, o1, m1, m2, g2r, g2z, g2h, o2,
   // atf, host, fc2).
   std::vector<LayerSpikes> spike_counts() const;
 
-  // Per-step intermediate of the last forward in the fixture layout (README §8), zeros at padded positions and
-  // masked pairs: emb, kv, q, a1, o1, m1, m2, o2 [B, N_max, F]; att [B, H, N_max, N_max]; atf_cur, atf, host, fc2,
-  // out_v [B, F]. Throws Error for an unknown name.
-  std::vector<S> intermediate(const std::string& name, int t) const;
+  // Per-step intermediate of the last forward in the fixture layout (README §8), padded to n_max positions with
+  // zeros at padded positions and masked pairs: emb, kv, q, a1, o1, m1, m2, o2 [B, n_max, F]; att [B, H, n_max,
+  // n_max]; atf_cur, atf, host, fc2, out_v [B, F]. Throws Error for an unknown name or n_max below a length.
+  std::vector<S> intermediate(const std::string& name, int t, int n_max) const;
 
   struct Cache;
 

@@ -77,10 +77,10 @@ struct FastActor::Impl {
   Gate g1, g2;
   bool loaded = false;
   // Scratch, grown on demand (no allocation once warm). Position rows t*P+p, agent rows t*B+b.
-  std::vector<float> oth, e_c, e_s, v_c, v_s, z, a1_c, a1_s, m1_c, m1_s, m2_c, m2_s;
+  std::vector<float> e_c, e_s, v_c, v_s, z, a1_c, a1_s, m1_c, m1_s, m2_c, m2_s;
   std::vector<float> g_z, g_r, g_rx, g_h;
   std::vector<float> sum_o2, atf_c, atf_s, h_c, h_s, fin, f_c, f_s, o_c, o_v, logits_buf;
-  std::vector<int> off, z_rows;
+  std::vector<int> z_rows;
 
   SpikeInput in_x, in_y, in_rx;  // a layer's gathered input (reused by every product that reads it)
   long long dense_calls = 0, sparse_calls = 0;
@@ -178,17 +178,11 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
   for (auto* v : {&m.f_c, &m.f_s}) v->resize(sz(RB) * sz(F));
   m.o_c.resize(sz(RB) * sz(K));
   m.o_v.resize(sz(B) * sz(K));
-  m.oth.resize(sz(std::max(P, 1)) * kOtherDim);
-  m.off.assign(sz(B) + 1, 0);
-  for (int b = 0; b < B; ++b) m.off[sz(b) + 1] = m.off[sz(b)] + batch.lengths[sz(b)];
+  const std::vector<int>& off = batch.offsets;
 
   // Encoder: every position of every agent, all T steps of a layer at once.
   if (P > 0) {
-    for (int b = 0; b < B; ++b) {
-      const float* src = batch.other.data() + sz(b) * sz(batch.N_max) * kOtherDim;
-      std::copy(src, src + sz(batch.lengths[sz(b)]) * kOtherDim, m.oth.data() + sz(m.off[sz(b)]) * kOtherDim);
-    }
-    m.gather(m.in_x, m.oth, kOtherDim, P, ProductKernel::kDense, false);
+    m.gather(m.in_x, batch.other, kOtherDim, P, ProductKernel::kDense, false);
     m.product(m.embed, m.in_x, ProductInit::kBias, m.e_c);
     repeat_steps(T, sz(P) * sz(E), m.e_c);  // a constant current
     lif<true>(1.0F, T, P, E, m.e_c.data(), m.e_s.data());
@@ -204,7 +198,7 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
       for (int b = 0; b < B; ++b) {
         const int n = batch.lengths[sz(b)];
         for (int i = 0; i < n; ++i) {
-          const std::size_t r = sz(t * P + m.off[sz(b)] + i) * sz(E);
+          const std::size_t r = sz(t * P + off[sz(b)] + i) * sz(E);
           float* zi = m.z.data() + r;
           if (i > 0) {
             const float* zp = zi - E;  // the running sum of the previous position
@@ -236,7 +230,7 @@ void FastActor::logits(const Batch<float>& batch, std::vector<float>& out) {
     for (int b = 0; b < B; ++b) {
       float* s = m.sum_o2.data() + sz(t * B + b) * sz(E);
       for (int i = 0; i < batch.lengths[sz(b)]; ++i) {
-        const float* o = m.e_s.data() + sz(t * P + m.off[sz(b)] + i) * sz(E);
+        const float* o = m.e_s.data() + sz(t * P + off[sz(b)] + i) * sz(E);
         for (int c = 0; c < E; ++c) s[c] += o[c];
       }
     }

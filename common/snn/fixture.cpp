@@ -332,14 +332,11 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
   const int K = cfg.actor.n_actions;
   const auto coef_pi = f.tensor_shaped("inputs.coef_pi", {B, K});
   const auto coef_v = f.tensor_shaped("inputs.coef_v", {B});
+  std::vector<int> lengths;
+  for (double v : lt.data) lengths.push_back(static_cast<int>(v));
   Batch<S> batch;
-  batch.B = B;
-  batch.N_max = N;
-  batch.host = cast<S>(ht.data);
-  batch.other = cast<S>(ot.data);
-  for (double v : lt.data) batch.lengths.push_back(static_cast<int>(v));
   try {
-    batch.check("inputs");
+    batch = Batch<S>::from_padded(B, N, cast<S>(ht.data), cast<S>(ot.data), lengths, "inputs");
   } catch (const Error& e) {
     throw InputError(f.file() + ": " + e.what());
   }
@@ -453,7 +450,7 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
           throw InputError(f.file() + ": '" + where + "' has shape " + shape_string(ref.shape) + ", expected " +
                            shape_string(it.shape));
         }
-        add(compare("intermediates.t" + std::to_string(t) + "." + it.name, actor.intermediate(it.name, t), ref.data,
+        add(compare("intermediates.t" + std::to_string(t) + "." + it.name, actor.intermediate(it.name, t, N), ref.data,
                     it.mask, tol));
       }
     }
@@ -492,9 +489,10 @@ CheckReport check_fixture(const std::filesystem::path& path, double tol) {
   }
   const std::vector<char> omask = pos_mask(kOtherDim);
   cmp("grads.input.actor.host", dah, {B, kHostDim});
-  cmp("grads.input.actor.other", dao, {B, N, kOtherDim});
+  // The reference's layout: zero gradient at its padding rows.
+  cmp("grads.input.actor.other", batch.padded(dao, kOtherDim, N), {B, N, kOtherDim});
   cmp("grads.input.critic.host", dch, {B, kHostDim});
-  cmp("grads.input.critic.other", dco, {B, N, kOtherDim});
+  cmp("grads.input.critic.other", batch.padded(dco, kOtherDim, N), {B, N, kOtherDim});
 
   // PPO block on the stored logits and values (as leaves).
   {

@@ -43,7 +43,7 @@ template <class S>
 void LstmCritic<S>::forward(const Batch<S>& batch, std::vector<S>& value) {
   batch.check("critic input");
   Impl& m = *impl_;
-  m.seq.build(batch.lengths, batch.N_max);
+  m.seq.build(batch.lengths);
   m.lstm.forward(ps_, m.seq, blocks::pack_other(batch, m.seq));
   Mat<S> y(cfg_.hidden, m.seq.B);
   for (int b = 0; b < m.seq.B; ++b) y.col(b) = m.lstm.Hh.col(m.seq.last(b));

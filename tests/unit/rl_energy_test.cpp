@@ -180,12 +180,11 @@ TEST_CASE("spike collection through SnnPolicy on two test cases", "[energy]") {
 
   // The counting adapter gives the fast path's logits and accumulates every call.
   snn::Batch<float> b;
-  b.B = 2;
-  b.N_max = 3;
-  b.host = {1.0f, 0.2f, 1.0f, 0.5f, 2.0f, -0.3f, 1.2f, 0.4f};
-  b.other.assign(2 * 3 * 7, 0.0f);
-  for (std::size_t i = 0; i < b.other.size(); ++i) b.other[i] = 0.1f * static_cast<float>(i % 11) - 0.4f;
-  b.lengths = {3, 1};
+  const float host[8] = {1.0f, 0.2f, 1.0f, 0.5f, 2.0f, -0.3f, 1.2f, 0.4f};
+  std::vector<float> rows(4 * 7);
+  for (std::size_t i = 0; i < rows.size(); ++i) rows[i] = 0.1f * static_cast<float>(i % 11) - 0.4f;
+  b.add(host, 3, rows.data());
+  b.add(host + 4, 1, rows.data() + 3 * 7);
   rl::SpikeCountingActor counting(*actor);
   std::vector<float> fast, counted;
   actor->act_logits(b, fast);

@@ -7,7 +7,6 @@
 #include <tuple>
 
 #include "core/rng.h"
-#include "rl/batch_builder.h"
 #include "rl/rollout.h"
 #include "sim/observation.h"
 #include "snn/ppo.h"
@@ -164,7 +163,6 @@ TEST_CASE("greedy agents act with the shared policy's arg-max and are never trai
   // Before each step, the arg-max of the actor on each greedy agent's own observation (a batch of one); after it,
   // the action that agent executed.
   int greedy_seen = 0, greedy_argmax = 0;
-  rl::BatchBuilder bb;
   snn::Batch<float> batch;
   std::vector<float> logits;
   casrl::sim::RawObservation raw;
@@ -178,9 +176,8 @@ TEST_CASE("greedy agents act with the shared policy's arg-max and are never trai
         if (core.roles(e)[static_cast<std::size_t>(i)] != casrl::sim::AgentRole::kGreedy || w.agent(i).done) continue;
         casrl::sim::observe(w, i, c.max_others, raw);
         casrl::sim::normalize(raw, casrl::sim::NormPrecision::kTrain, in);
-        bb.clear();
-        bb.add(in);
-        bb.build(batch);
+        batch.clear();
+        batch.add(in.host, in.n, in.others.data());
         nets.actor->act_logits(batch, logits);
         expect[e][static_cast<std::size_t>(i)] = snn::argmax(logits.data(), nets.actor->n_actions());
       }

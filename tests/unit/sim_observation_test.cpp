@@ -1,5 +1,5 @@
 // Observation builder (spec §1.6, §1.7, §3): goal-aligned frame, closest-first sort with its tie rule,
-// the 7-vector layout, padding and normalisation.
+// the 7-vector layout (observed rows only) and normalisation.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -7,6 +7,7 @@
 #include "sim/observation.h"
 #include "../support/agents.h"
 #include "sim/world.h"
+#include "core/error.h"
 
 namespace sim = casrl::sim;
 using casrl::testing::agent;
@@ -64,24 +65,30 @@ TEST_CASE("a real distance difference beats p_orth", "[obs]") {
   CHECK(o.others[1] == Approx(3.0));  // 2.00 < 2.02
 }
 
-TEST_CASE("missing rows hold the padding row, which normalises to (-2,-2,0,0,-0.5,0,9)", "[obs]") {
+TEST_CASE("only observed rows are kept, and the reference's padding row normalises to (-2,-2,0,0,-0.5,0,9)", "[obs]") {
   sim::World w;
   sim::AgentSpec specs[2] = {agent(0, 0, 10, 0), agent(0, 3, 0, 9)};
   w.reset(specs);
   sim::RawObservation o;
   sim::observe(w, 0, 3, o);
   CHECK(o.num_others == 1);
-  REQUIRE(o.others.size() == 21);
-  for (int r = 1; r < 3; ++r) {
-    for (int f = 0; f < 7; ++f) CHECK(o.others[static_cast<std::size_t>(r * 7 + f)] == sim::kPadRow[f]);
-  }
+  CHECK(o.others.size() == 7);  // no padding rows
+  sim::RawObservation pad;
+  pad.num_others = 1;
+  pad.others.assign(sim::kPadRow, sim::kPadRow + 7);
   for (auto p : {sim::NormPrecision::kTrain, sim::NormPrecision::kEval}) {
     sim::NetInput in;
     sim::normalize(o, p, in);
-    const float expect[7] = {-2, -2, 0, 0, -0.5f, 0, 9};
-    for (int f = 0; f < 7; ++f) CHECK(in.others[static_cast<std::size_t>(7 + f)] == expect[f]);
     CHECK(in.n == 1);
+    CHECK(in.others.size() == 7);
+    sim::normalize(pad, p, in);
+    const float expect[7] = {-2, -2, 0, 0, -0.5f, 0, 9};
+    for (int f = 0; f < 7; ++f) CHECK(in.others[static_cast<std::size_t>(f)] == expect[f]);
   }
+  // The span form writes into exactly the rows it is given.
+  float host[4];
+  std::vector<float> rows(14);
+  CHECK_THROWS_AS(sim::normalize(o, sim::NormPrecision::kTrain, host, rows), casrl::Error);
 }
 
 TEST_CASE("observation keeps only the closest max_others agents", "[obs]") {

@@ -135,16 +135,22 @@ void run_trace_file(const std::string& file) {
         for (int k = 0; k < 4; ++k) {
           compare(m, t.num(r, std::string("obs_") + host_names[k]), raw.host[k], where + host_names[k], k == 1);
         }
+        // casrl keeps only the observed rows; the reference pads the rest with its padding row.
         for (int k = 0; k < 3; ++k) {
           for (int f = 0; f < 7; ++f) {
             const std::string col = "obs_o" + std::to_string(k) + "_" + kObsFields[f];
-            compare(m, t.num(r, col), raw.others[static_cast<std::size_t>(k * 7 + f)], where + col);
+            const double ours = k < raw.num_others ? raw.others[static_cast<std::size_t>(k * 7 + f)] : sim::kPadRow[f];
+            compare(m, t.num(r, col), ours, where + col);
           }
         }
         for (auto prec : {sim::NormPrecision::kTrain, sim::NormPrecision::kEval}) {
           const std::string pre = prec == sim::NormPrecision::kTrain ? "nn_" : "nneval_";
-          sim::NetInput in;
+          sim::NetInput in, pad;
           sim::normalize(raw, prec, in);
+          sim::RawObservation pad_raw;
+          pad_raw.num_others = 1;
+          pad_raw.others.assign(sim::kPadRow, sim::kPadRow + 7);
+          sim::normalize(pad_raw, prec, pad);
           for (int k = 0; k < 4; ++k) {
             compare(m, t.num(r, pre + "host_" + host_names[k]), static_cast<double>(in.host[k]),
                     where + pre + host_names[k]);
@@ -153,8 +159,9 @@ void run_trace_file(const std::string& file) {
           for (int k = 0; k < 3; ++k) {
             for (int f = 0; f < 7; ++f) {
               const std::string col = pre + "o" + std::to_string(k) + "_" + kObsFields[f];
-              compare(m, t.num(r, col), static_cast<double>(in.others[static_cast<std::size_t>(k * 7 + f)]),
-                      where + col);
+              const float ours = k < in.n ? in.others[static_cast<std::size_t>(k * 7 + f)]
+                                          : pad.others[static_cast<std::size_t>(f)];
+              compare(m, t.num(r, col), static_cast<double>(ours), where + col);
             }
           }
         }

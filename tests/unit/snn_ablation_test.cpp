@@ -256,7 +256,7 @@ std::vector<RefSample> ref_samples(const Batch<double>& b, const std::vector<dou
     for (int i = 0; i < b.lengths[uz(s)]; ++i) {
       Vec row;
       for (int k = 0; k < 7; ++k) {
-        const std::size_t idx = (uz(s) * uz(b.N_max) + uz(i)) * 7 + uz(k);
+        const std::size_t idx = (uz(b.offsets[uz(s)]) + uz(i)) * 7 + uz(k);
         row.push_back({b.other[idx], odir ? (*odir)[idx] : 0.0});
       }
       out[uz(s)].rows.push_back(row);
@@ -432,22 +432,19 @@ TEST_CASE("snn: GTr DNN actor gradients match finite differences", "[snn][ablati
       for (auto& v : p.value) v += rng.uniform(-0.3, 0.3);
     }
   }
-  auto batch = snn_test::random_batch<double>(rng, 4, 5);
-  batch.lengths = {5, 1, 3, 2};
+  auto batch = snn_test::random_batch_of<double>(rng, {5, 1, 3, 2});
   const auto w = snn_net_test::random_weights(rng, 4 * 4);
   const int checked = snn_net_test::check_finite_differences(a, batch, w, 1e-6);
   CHECK(static_cast<std::size_t>(checked) > a.params().count());
 }
 
-TEST_CASE("snn: GTr DNN actor ignores padding and the rest of the batch", "[snn][ablation][gtr_dnn]") {
+TEST_CASE("snn: GTr DNN actor ignores the rest of the batch", "[snn][ablation][gtr_dnn]") {
   auto a = make_ablation("gtr_dnn", small_config());
   SplitMix64 rng(4);
   a->init(rng);
   auto batch = snn_test::random_batch<double>(rng, 5, 4);
-  std::vector<double> l1, l2;
+  std::vector<double> l1;
   a->forward(batch, l1);
-  a->forward(snn_net_test::repad(batch, 7, rng), l2);
-  CHECK(l1 == l2);
   for (int s = 0; s < 5; ++s) {
     std::vector<double> l;
     a->forward(snn_net_test::single(batch, s), l);
@@ -462,53 +459,37 @@ TEST_CASE("snn: spiking ablations match forward-mode surrogate differentiation o
       auto a = make_ablation(enc, cfg);
       SplitMix64 rng(100);
       init_gain(a->params(), rng, 1.5);
-      auto batch = snn_test::random_batch<double>(rng, 5, 4);
-      batch.lengths = {4, 1, 3, 0, 2};  // n = 0 included: empty mean / empty sum / LSTM padding row
+      auto batch = snn_test::random_batch_of<double>(rng, {4, 1, 3, 0, 2});  // n = 0 included: empty mean / empty sum / LSTM padding row
       check_against_reference(*a, reference_for(enc, cfg), batch, rng);
     }
   }
 }
 
-TEST_CASE("snn: spiking ablations: outputs and gradients do not depend on padding or on the batch", "[snn][ablation]") {
+TEST_CASE("snn: spiking ablations: a sample's outputs and input gradients do not depend on the batch", "[snn][ablation]") {
   const auto cfg = small_config();
   for (const char* enc : kSpiking) {
     SECTION(enc) {
       auto a = make_ablation(enc, cfg);
       SplitMix64 rng(7);
       init_gain(a->params(), rng, 1.5);
-      auto batch = snn_test::random_batch<double>(rng, 6, 5);
-      batch.lengths = {2, 5, 1, 3, 5, 4};
+      auto batch = snn_test::random_batch_of<double>(rng, {2, 5, 1, 3, 5, 4});
       const int K = a->n_actions();
       const auto w = snn_net_test::random_weights(rng, uz(6 * K));
-      std::vector<double> l1, l2, dh1, dh2, do1, do2;
+      std::vector<double> l1, dh1, do1;
       a->forward(batch, l1);
       a->params().zero_grad();
       a->backward_inputs(w, &dh1, &do1);
-      std::vector<std::vector<double>> g1;
-      for (const auto& p : a->params().all()) g1.push_back(p.grad);
-      const auto wide = snn_net_test::repad(batch, 9, rng);
-      a->forward(wide, l2);
-      a->params().zero_grad();
-      a->backward_inputs(w, &dh2, &do2);
-      CHECK(l1 == l2);  // padded rows are never computed
-      CHECK(dh1 == dh2);
-      for (std::size_t i = 0; i < g1.size(); ++i) CHECK(g1[i] == a->params()[i].grad);
+      REQUIRE(do1.size() == batch.other.size());
       for (int s = 0; s < 6; ++s) {
-        for (int i = 0; i < 9; ++i) {
-          for (int k = 0; k < 7; ++k) {
-            const double g = do2[(uz(s) * 9 + uz(i)) * 7 + uz(k)];
-            if (i >= batch.lengths[uz(s)]) {
-              REQUIRE(g == 0.0);
-            } else {
-              REQUIRE(g == do1[(uz(s) * 5 + uz(i)) * 7 + uz(k)]);
-            }
-          }
-        }
-      }
-      for (int s = 0; s < 6; ++s) {
-        std::vector<double> l;
+        std::vector<double> l, dh, dother;
         a->forward(snn_net_test::single(batch, s), l);
         for (int k = 0; k < K; ++k) CHECK(l[uz(k)] == Approx(l1[uz(s * K + k)]).margin(1e-12));
+        a->params().zero_grad();
+        a->backward_inputs(std::vector<double>(w.begin() + s * K, w.begin() + (s + 1) * K), &dh, &dother);
+        const std::size_t off = uz(batch.offsets[uz(s)]) * 7;
+        REQUIRE(dother.size() == uz(batch.lengths[uz(s)]) * 7);
+        for (std::size_t k = 0; k < dother.size(); ++k) CHECK(dother[k] == Approx(do1[off + k]).margin(1e-12));
+        for (std::size_t k = 0; k < 4; ++k) CHECK(dh[k] == Approx(dh1[uz(s) * 4 + k]).margin(1e-12));
       }
     }
   }
@@ -563,12 +544,7 @@ TEST_CASE("snn: spiking ablations: float and double agree", "[snn][ablation]") {
       init_gain(ad->params(), rng, 1.5);
       af->params().copy_values_from(ad->params());
       const auto bd = snn_test::random_batch<double>(rng, 8, 5);
-      Batch<float> bf;
-      bf.B = bd.B;
-      bf.N_max = bd.N_max;
-      bf.lengths = bd.lengths;
-      for (double x : bd.host) bf.host.push_back(static_cast<float>(x));
-      for (double x : bd.other) bf.other.push_back(static_cast<float>(x));
+      const Batch<float> bf = snn_test::to_float(bd);
       std::vector<double> ld;
       std::vector<float> lf;
       ad->forward(bd, ld);
@@ -615,14 +591,12 @@ TEST_CASE("snn: ATF-only backward on a hand-derived tiny case", "[snn][ablation]
   ps.at("actor.out.weight").value = {wo};
   ps.at("actor.out.bias").value = {bo};
   Batch<double> b;
-  b.B = 1;
-  b.N_max = 3;
-  b.lengths = {2};
-  b.host = {0.8, 0.3, -0.2, 0.1};
-  b.other.assign(21, 0.0);
-  b.other[0] = 0.7;   // agent 0
-  b.other[7] = 0.3;   // agent 1
-  b.other[14] = 99;   // padding
+  const auto slot = b.add(2);
+  const double host[4] = {0.8, 0.3, -0.2, 0.1};
+  std::copy(host, host + 4, slot.host.begin());
+  std::fill(slot.other.begin(), slot.other.end(), 0.0);
+  slot.other[0] = 0.7;  // agent 0
+  slot.other[7] = 0.3;  // agent 1
   std::vector<double> logits;
   a.forward(b, logits);
 
@@ -687,7 +661,7 @@ TEST_CASE("snn: ATF-only backward on a hand-derived tiny case", "[snn][ablation]
   CHECK(ps.at("actor.enc.embed.bias").grad[0] == Approx(gce0 + gce1).epsilon(1e-13));
   CHECK(dob[0] == Approx(we * gce0).epsilon(1e-13));
   CHECK(dob[7] == Approx(we * gce1).epsilon(1e-13));
-  CHECK(dob[14] == 0.0);
+  CHECK(dob.size() == 14);  // the two agents' rows
   // The numbers the derivation gives (README §4 rules): spot values for the record.
   CHECK(gcur[0] == Approx(-0.1125));
   CHECK(gce1 == Approx(0.441));

@@ -57,57 +57,30 @@ TEST_CASE("snn: default init is PyTorch-like and reproducible", "[snn][actor]") 
   for (float v : a.params().at("actor.host.bias").value) REQUIRE(std::abs(v) <= hb);
 }
 
-TEST_CASE("snn: actor outputs and gradients do not depend on padding", "[snn][actor]") {
+TEST_CASE("snn: actor input gradients come back in the batch's row order, each sample's as if alone", "[snn][actor]") {
   const auto cfg = small_config();
   Actor<double> a(cfg);
   SplitMix64 rng(11);
   a.init(rng);
-  auto batch = snn_test::random_batch<double>(rng, 5, 6);
-  batch.lengths = {1, 6, 3, 2, 5};
-  std::vector<double> l1, l2, dh1, do1, dh2, do2;
+  const auto batch = snn_test::random_batch<double>(rng, 5, 6);
+  std::vector<double> l1, dh1, do1;
   const auto dl = random_dlogits(rng, 5 * cfg.n_actions);
   a.forward(batch, l1);
   a.params().zero_grad();
   a.backward(dl, &dh1, &do1);
-  std::vector<std::vector<double>> g1;
-  for (const auto& p : a.params().all()) g1.push_back(p.grad);
-
-  // Other garbage in the padding and a wider N_max.
-  Batch<double> wide = batch;
-  wide.N_max = 9;
-  wide.other.assign(5 * 9 * 7, 0.0);
+  REQUIRE(do1.size() == batch.other.size());
+  REQUIRE(dh1.size() == batch.host.size());
   for (int b = 0; b < 5; ++b) {
-    for (int i = 0; i < 9; ++i) {
-      for (int k = 0; k < 7; ++k) {
-        const auto dst =
-            (static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k);
-        wide.other[dst] = i < batch.lengths[static_cast<std::size_t>(b)]
-                              ? batch.other[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 +
-                                            static_cast<std::size_t>(k)]
-                              : 1e3 * rng.uniform(-1.0, 1.0);
-      }
-    }
-  }
-  a.forward(wide, l2);
-  a.params().zero_grad();
-  a.backward(dl, &dh2, &do2);
-  CHECK(l1 == l2);  // bit for bit: padded positions are never computed
-  CHECK(dh1 == dh2);
-  for (std::size_t i = 0; i < g1.size(); ++i) CHECK(g1[i] == a.params()[i].grad);
-  for (int b = 0; b < 5; ++b) {
-    for (int i = 0; i < 9; ++i) {
-      for (int k = 0; k < 7; ++k) {
-        const double g =
-            do2[(static_cast<std::size_t>(b) * 9 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)];
-        if (i >= batch.lengths[static_cast<std::size_t>(b)]) {
-          REQUIRE(g == 0.0);
-        } else {
-          REQUIRE(
-              g ==
-              do1[(static_cast<std::size_t>(b) * 6 + static_cast<std::size_t>(i)) * 7 + static_cast<std::size_t>(k)]);
-        }
-      }
-    }
+    const auto one = snn_test::slice(batch, b, 1);
+    std::vector<double> l, dh, dother;
+    a.forward(one, l);
+    a.params().zero_grad();
+    const auto K = static_cast<std::ptrdiff_t>(cfg.n_actions);
+    a.backward(std::vector<double>(dl.begin() + b * K, dl.begin() + (b + 1) * K), &dh, &dother);
+    const auto off = static_cast<std::size_t>(batch.offsets[static_cast<std::size_t>(b)]) * 7;
+    REQUIRE(dother.size() == one.other.size());
+    for (std::size_t k = 0; k < dother.size(); ++k) CHECK(dother[k] == Approx(do1[off + k]).margin(1e-12));
+    for (std::size_t k = 0; k < 4; ++k) CHECK(dh[k] == Approx(dh1[static_cast<std::size_t>(b) * 4 + k]).margin(1e-12));
   }
   // Non-trivial: some input gradient is nonzero.
   double s = 0;
@@ -124,12 +97,7 @@ TEST_CASE("snn: a sample's logits do not depend on the rest of the batch", "[snn
   std::vector<double> all;
   a.forward(batch, all);
   for (int b = 0; b < 6; ++b) {
-    Batch<double> one;
-    one.B = 1;
-    one.N_max = 5;
-    one.lengths = {batch.lengths[static_cast<std::size_t>(b)]};
-    one.host.assign(batch.host.begin() + b * 4, batch.host.begin() + b * 4 + 4);
-    one.other.assign(batch.other.begin() + b * 35, batch.other.begin() + b * 35 + 35);
+    const auto one = snn_test::slice(batch, b, 1);
     std::vector<double> l;
     a.forward(one, l);
     for (int k = 0; k < cfg.n_actions; ++k)
@@ -216,24 +184,26 @@ TEST_CASE("snn: samples without other agents get a zero ATF current, T = 1 works
   Actor<double> a(cfg);
   SplitMix64 rng(15);
   a.init(rng);
-  auto batch = snn_test::random_batch<double>(rng, 3, 3);
-  batch.lengths = {0, 2, 0};
+  Batch<double> batch;
+  for (int n : {0, 2, 0}) {
+    const auto slot = batch.add(n);
+    for (double& v : slot.host) v = rng.uniform(-1.5, 1.5);
+    for (double& v : slot.other) v = rng.uniform(-2.0, 2.0);
+  }
   std::vector<double> l, dh, dother;
   a.forward(batch, l);
   for (double v : l) REQUIRE(std::isfinite(v));
-  const auto cur = a.intermediate("atf_cur", 0);
+  const auto cur = a.intermediate("atf_cur", 0, 3);
   for (int k = 0; k < cfg.atf; ++k) {
     CHECK(cur[static_cast<std::size_t>(k)] == 0.0);
     CHECK(cur[static_cast<std::size_t>(2 * cfg.atf + k)] == 0.0);
   }
   a.params().zero_grad();
   a.backward(random_dlogits(rng, 3 * cfg.n_actions), &dh, &dother);
-  for (std::size_t i = 0; i < dother.size(); ++i) {
-    const auto b = i / (3 * 7);
-    if (b != 1) REQUIRE(dother[i] == 0.0);
-  }
-  CHECK_THROWS(a.intermediate("nope", 0));
-  CHECK_THROWS(a.intermediate("emb", 1));
+  CHECK(dother.size() == 2 * 7);  // the rows of sample 1, the only ones there are
+  CHECK_THROWS(a.intermediate("nope", 0, 3));
+  CHECK_THROWS(a.intermediate("emb", 1, 3));
+  CHECK_THROWS(a.intermediate("emb", 0, 1));  // a padding width below a sample's length
 }
 
 TEST_CASE("snn: surrogate gradients train the actor and critic in float (Adam + clipping)", "[snn][actor][train]") {

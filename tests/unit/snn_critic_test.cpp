@@ -75,8 +75,8 @@ TEST_CASE("snn: critic gradients match central finite differences", "[snn][criti
     }
   }
   CHECK(checked > 100);
+  REQUIRE(dob.size() == batch.other.size());
   for (std::size_t k = 0; k < batch.other.size(); k += 3) {
-    const int b = static_cast<int>(k / (5 * 7)), i = static_cast<int>((k / 7) % 5);
     const double orig = batch.other[k];
     batch.other[k] = orig + h;
     const double lp = loss(c, batch, w);
@@ -84,12 +84,7 @@ TEST_CASE("snn: critic gradients match central finite differences", "[snn][criti
     const double lm = loss(c, batch, w);
     batch.other[k] = orig;
     const double fd = (lp - lm) / (2 * h);
-    if (i >= batch.lengths[static_cast<std::size_t>(b)]) {
-      CHECK(dob[k] == 0.0);
-      CHECK(fd == 0.0);
-    } else {
-      CHECK(dob[k] == Approx(fd).margin(1e-7).epsilon(1e-5));
-    }
+    CHECK(dob[k] == Approx(fd).margin(1e-7).epsilon(1e-5));
   }
   for (std::size_t k = 0; k < batch.host.size(); ++k) {
     const double orig = batch.host[k];
@@ -102,22 +97,21 @@ TEST_CASE("snn: critic gradients match central finite differences", "[snn][criti
   }
 }
 
-TEST_CASE("snn: critic value does not depend on padding, empty samples pool to zero", "[snn][critic]") {
+TEST_CASE("snn: a sample's critic value does not depend on the rest of the batch, empty samples pool to zero", "[snn][critic]") {
   const auto cfg = small_config();
   Critic<float> c(cfg);
   SplitMix64 rng(32);
   c.init(rng);
-  auto batch = snn_test::random_batch<float>(rng, 3, 4);
-  std::vector<float> v1, v2;
-  c.forward(batch, v1);
+  const auto batch = snn_test::random_batch<float>(rng, 3, 4);
+  std::vector<float> all, one;
+  c.forward(batch, all);
   for (int b = 0; b < 3; ++b) {
-    for (int i = batch.lengths[static_cast<std::size_t>(b)]; i < 4; ++i) {
-      for (int k = 0; k < 7; ++k) batch.other[static_cast<std::size_t>((b * 4 + i) * 7 + k)] = 99.0F;
-    }
+    c.forward(snn_test::slice(batch, b, 1), one);
+    CHECK(one[0] == Approx(all[static_cast<std::size_t>(b)]).margin(1e-6));
   }
-  c.forward(batch, v2);
-  CHECK(v1 == v2);
-  batch.lengths[0] = 0;
-  c.forward(batch, v2);
-  CHECK(std::isfinite(v2[0]));
+  casrl::snn::Batch<float> empty;
+  const auto slot = empty.add(0);
+  std::copy(batch.host.begin(), batch.host.begin() + 4, slot.host.begin());
+  c.forward(empty, one);
+  CHECK(std::isfinite(one[0]));
 }

@@ -46,18 +46,7 @@ std::vector<float> reference(const std::vector<float>& w, const std::vector<floa
 
 casrl::snn::ActorConfig small_config() { return casrl::testing::small_gated_actor(); }
 
-// Rows [first, first + n) of a batch as a batch of its own.
-casrl::snn::Batch<float> slice(const casrl::snn::Batch<float>& b, int first, int n) {
-  casrl::snn::Batch<float> s;
-  s.B = n;
-  s.N_max = b.N_max;
-  s.host.assign(b.host.begin() + first * 4, b.host.begin() + (first + n) * 4);
-  s.lengths.assign(b.lengths.begin() + first, b.lengths.begin() + first + n);
-  const std::size_t row = sz(b.N_max) * 7;
-  s.other.assign(b.other.begin() + static_cast<std::ptrdiff_t>(sz(first) * row),
-                 b.other.begin() + static_cast<std::ptrdiff_t>(sz(first + n) * row));
-  return s;
-}
+using snn_test::slice;
 
 }  // namespace
 
@@ -153,19 +142,19 @@ TEST_CASE("batched FastActor decisions match the training forward and single cal
     const bool paper = std::string(c.name) == "paper";
     // Batch sizes and neighbour counts: one agent, a few, and a 10-agent step with 0..9 others each.
     struct Shape {
-      int B, N_max, min_len;
+      int B, max_len, min_len;
     };
     const std::vector<Shape> shapes = paper ? std::vector<Shape>{{1, 1, 1}, {1, 9, 9}, {10, 9, 0}}
                                             : std::vector<Shape>{{1, 1, 1}, {3, 4, 1}, {10, 9, 0}, {33, 9, 1}};
     for (const Shape sh : shapes) {
-      const auto batch = snn_test::random_batch<float>(rng, sh.B, sh.N_max, sh.min_len);
+      const auto batch = snn_test::random_batch<float>(rng, sh.B, sh.max_len, sh.min_len);
       std::vector<float> logits, ps, pd, pa;
       actor.forward(batch, logits);
       const auto pt = casrl::snn::softmax(logits, c.cfg.n_actions);
       sparse.probs(batch, ps);
       dense.probs(batch, pd);
       autom.probs(batch, pa);
-      CAPTURE(c.name, sh.B, sh.N_max);
+      CAPTURE(c.name, sh.B, sh.max_len);
       REQUIRE(ps.size() == pt.size());
       CHECK(ps == pd);  // the kernels differ, the bits do not
       CHECK(ps == pa);

@@ -146,12 +146,14 @@ TEST_CASE("snn: fast path reproduces the fixture's probabilities in float", "[sn
     const auto& d = j["params"][p.name]["data"];
     for (std::size_t i = 0; i < p.size(); ++i) p.value[i] = static_cast<float>(d[i].get<double>());
   }
-  casrl::snn::Batch<float> batch;
-  batch.B = j["inputs"]["host"]["shape"][0].get<int>();
-  batch.N_max = j["inputs"]["other"]["shape"][1].get<int>();
-  for (const auto& v : j["inputs"]["host"]["data"]) batch.host.push_back(static_cast<float>(v.get<double>()));
-  for (const auto& v : j["inputs"]["other"]["data"]) batch.other.push_back(static_cast<float>(v.get<double>()));
-  for (const auto& v : j["inputs"]["lengths"]["data"]) batch.lengths.push_back(v.get<int>());
+  std::vector<float> host, other;
+  std::vector<int> lengths;
+  for (const auto& v : j["inputs"]["host"]["data"]) host.push_back(static_cast<float>(v.get<double>()));
+  for (const auto& v : j["inputs"]["other"]["data"]) other.push_back(static_cast<float>(v.get<double>()));
+  for (const auto& v : j["inputs"]["lengths"]["data"]) lengths.push_back(v.get<int>());
+  const auto batch = casrl::snn::Batch<float>::from_padded(j["inputs"]["host"]["shape"][0].get<int>(),
+                                                            j["inputs"]["other"]["shape"][1].get<int>(), host, other,
+                                                            lengths);
   casrl::snn::FastActor fast(cfg.actor, casrl::snn::FastActor::Mode::kSparse);
   fast.load(actor.params());
   std::vector<float> pf, logits;

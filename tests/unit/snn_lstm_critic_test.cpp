@@ -62,50 +62,33 @@ TEST_CASE("snn: LSTM critic gradients match finite differences", "[snn][lstm_cri
   LstmCritic<double> c(small_config());
   SplitMix64 rng(5);
   init_wide(c, rng);
-  auto batch = snn_test::random_batch<double>(rng, 5, 4);
-  batch.lengths = {4, 1, 3, 0, 2};  // n = 0 runs one step on the padding row
+  auto batch = snn_test::random_batch_of<double>(rng, {4, 1, 3, 0, 2});  // n = 0 runs one step on the padding row
   const auto w = snn_net_test::random_weights(rng, 5);
   const int checked = snn_net_test::check_finite_differences(c, batch, w, 1e-6);
   CHECK(static_cast<std::size_t>(checked) > c.params().count());
 }
 
-TEST_CASE("snn: LSTM critic ignores padding and the rest of the batch", "[snn][lstm_critic]") {
+TEST_CASE("snn: LSTM critic: a sample's value and input gradients do not depend on the batch", "[snn][lstm_critic]") {
   LstmCritic<double> c(small_config());
   SplitMix64 rng(8);
   init_wide(c, rng);
-  auto batch = snn_test::random_batch<double>(rng, 6, 5);
-  batch.lengths = {2, 5, 1, 3, 5, 4};
-  const auto w = snn_net_test::random_weights(rng, 6);
-  std::vector<double> v1, v2, dh1, dh2, do1, do2;
+  auto batch = snn_test::random_batch_of<double>(rng, {2, 5, 1, 0, 3, 5, 4});
+  const auto w = snn_net_test::random_weights(rng, 7);
+  std::vector<double> v1, dh1, do1;
   c.forward(batch, v1);
   c.params().zero_grad();
   c.backward_inputs(w, &dh1, &do1);
-  std::vector<std::vector<double>> g1;
-  for (const auto& p : c.params().all()) g1.push_back(p.grad);
-
-  const auto wide = snn_net_test::repad(batch, 8, rng);
-  c.forward(wide, v2);
-  c.params().zero_grad();
-  c.backward_inputs(w, &dh2, &do2);
-  CHECK(v1 == v2);  // padded rows are never computed
-  CHECK(dh1 == dh2);
-  for (std::size_t i = 0; i < g1.size(); ++i) CHECK(g1[i] == c.params()[i].grad);
-  for (int s = 0; s < 6; ++s) {
-    for (int i = 0; i < 8; ++i) {
-      for (int k = 0; k < 7; ++k) {
-        const double g = do2[(uz(s) * 8 + uz(i)) * 7 + uz(k)];
-        if (i >= batch.lengths[uz(s)]) {
-          REQUIRE(g == 0.0);
-        } else {
-          REQUIRE(g == do1[(uz(s) * 5 + uz(i)) * 7 + uz(k)]);
-        }
-      }
-    }
-  }
-  for (int s = 0; s < 6; ++s) {
-    std::vector<double> v;
+  REQUIRE(do1.size() == batch.other.size());  // the n = 0 sample's padding row gets no gradient row
+  for (int s = 0; s < 7; ++s) {
+    std::vector<double> v, dh, dother;
     c.forward(snn_net_test::single(batch, s), v);
     CHECK(v[0] == Approx(v1[uz(s)]).epsilon(1e-13));
+    c.params().zero_grad();
+    c.backward_inputs({w[uz(s)]}, &dh, &dother);
+    const std::size_t off = uz(batch.offsets[uz(s)]) * 7;
+    REQUIRE(dother.size() == uz(batch.lengths[uz(s)]) * 7);
+    for (std::size_t k = 0; k < dother.size(); ++k) CHECK(dother[k] == Approx(do1[off + k]).margin(1e-12));
+    for (std::size_t k = 0; k < 4; ++k) CHECK(dh[k] == Approx(dh1[uz(s) * 4 + k]).margin(1e-12));
   }
 }
 
@@ -113,11 +96,10 @@ TEST_CASE("snn: LSTM critic at n = 0 reads the reference padding row", "[snn][ls
   LstmCritic<double> c(small_config());
   SplitMix64 rng(9);
   init_wide(c, rng);
-  auto batch = snn_test::random_batch<double>(rng, 2, 3);
-  batch.lengths = {0, 1};
-  // Sample 1 holds the normalised padding row of spec §1.7 as its one real agent; sample 0 has garbage only.
+  auto batch = snn_test::random_batch_of<double>(rng, {0, 1});
+  // Sample 1 holds the normalised padding row of spec §1.7 as its one real agent; sample 0 has none.
   const double pad[7] = {-2, -2, 0, 0, -0.5, 0, 9};
-  for (int k = 0; k < 7; ++k) batch.other[uz(3 * 7 + k)] = pad[k];
+  for (int k = 0; k < 7; ++k) batch.other[uz(k)] = pad[k];
   for (int k = 0; k < 4; ++k) batch.host[uz(4 + k)] = batch.host[uz(k)];
   std::vector<double> v;
   c.forward(batch, v);
@@ -133,12 +115,7 @@ TEST_CASE("snn: LSTM critic float and double agree", "[snn][lstm_critic]") {
   init_wide(cd, rng);
   cf.params().copy_values_from(cd.params());
   const auto bd = snn_test::random_batch<double>(rng, 7, 6);
-  Batch<float> bf;
-  bf.B = bd.B;
-  bf.N_max = bd.N_max;
-  bf.lengths = bd.lengths;
-  for (double x : bd.host) bf.host.push_back(static_cast<float>(x));
-  for (double x : bd.other) bf.other.push_back(static_cast<float>(x));
+  const Batch<float> bf = snn_test::to_float(bd);
   std::vector<double> vd;
   std::vector<float> vf;
   cd.forward(bd, vd);
@@ -183,7 +160,7 @@ TEST_CASE("snn: LSTM critic trains through the ValueNet interface", "[snn][lstm_
   c->init(rng);
   const auto batch = snn_test::random_batch<double>(rng, 8, 4);
   std::vector<double> ret(8);
-  for (int b = 0; b < 8; ++b) ret[uz(b)] = batch.host[uz(4 * b)] - 0.5 * batch.other[uz(b * 4 * 7)];
+  for (int b = 0; b < 8; ++b) ret[uz(b)] = batch.host[uz(4 * b)] - 0.5 * batch.rows(b)[0];
   auto loss = [&](std::vector<double>* grad) {
     std::vector<double> v;
     c->forward(batch, v);

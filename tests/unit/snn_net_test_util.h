@@ -1,5 +1,5 @@
 #pragma once
-// Helpers for the tests of the ablation actors and the LSTM critic: wider padding, loss weights, finite differences.
+// Helpers for the tests of the ablation actors and the LSTM critic: single samples, loss weights, finite differences.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -10,39 +10,16 @@
 #include "core/rng.h"
 #include "snn/batch.h"
 #include "snn/params.h"
+#include "snn_test_util.h"
 
 namespace snn_net_test {
 
 inline std::size_t uz(int v) { return static_cast<std::size_t>(v); }
 
-// The same valid rows in a batch padded to n_max with other garbage.
-template <class S>
-casrl::snn::Batch<S> repad(const casrl::snn::Batch<S>& b, int n_max, casrl::SplitMix64& rng) {
-  casrl::snn::Batch<S> w = b;
-  w.N_max = n_max;
-  w.other.assign(uz(b.B) * uz(n_max) * 7, S(0));
-  for (int s = 0; s < b.B; ++s) {
-    for (int i = 0; i < n_max; ++i) {
-      for (int k = 0; k < 7; ++k) {
-        const std::size_t dst = (uz(s) * uz(n_max) + uz(i)) * 7 + uz(k);
-        w.other[dst] = i < b.lengths[uz(s)] ? b.other[(uz(s) * uz(b.N_max) + uz(i)) * 7 + uz(k)]
-                                            : static_cast<S>(1e3 * rng.uniform(-1.0, 1.0));
-      }
-    }
-  }
-  return w;
-}
-
-// One sample of a batch as a batch of one (same padding width).
+// One sample of a batch as a batch of one.
 template <class S>
 casrl::snn::Batch<S> single(const casrl::snn::Batch<S>& b, int s) {
-  casrl::snn::Batch<S> o;
-  o.B = 1;
-  o.N_max = b.N_max;
-  o.host.assign(b.host.begin() + s * 4, b.host.begin() + (s + 1) * 4);
-  o.other.assign(b.other.begin() + s * b.N_max * 7, b.other.begin() + (s + 1) * b.N_max * 7);
-  o.lengths = {b.lengths[uz(s)]};
-  return o;
+  return snn_test::slice(b, s, 1);
 }
 
 inline std::vector<double> random_weights(casrl::SplitMix64& rng, std::size_t n) {
@@ -110,12 +87,8 @@ int check_finite_differences(Net& net, casrl::snn::Batch<double> batch, const st
     CHECK(e < tol);
     ++checked;
   }
+  REQUIRE(dob.size() == batch.other.size());
   for (std::size_t k = 0; k < batch.other.size(); ++k) {
-    const int s = static_cast<int>(k / (uz(batch.N_max) * 7)), i = static_cast<int>((k / 7) % uz(batch.N_max));
-    if (i >= batch.lengths[uz(s)]) {
-      CHECK(dob[k] == 0.0);
-      continue;
-    }
     const double e = rel_err(dob[k], derivative(batch.other[k]));
     worst = std::max(worst, e);
     INFO("other[" << k << "]");

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "snn/batch.h"
@@ -51,11 +52,12 @@ void set_trainable(ParamSet<S>& ps, const Lin& l, bool on) {
 // Sample-major: position off[b] + i holds agent i < len[b] of sample b.
 struct Layout {
   int B = 0, N_max = 0, P = 0;
-  std::vector<int> len, off;  // off has B + 1 entries
-  void build(const std::vector<int>& lengths, int n_max) {
+  std::vector<int> len, off;  // off has B + 1 entries: the batch's own offsets
+  void build(const std::vector<int>& lengths) {
     B = static_cast<int>(lengths.size());
-    N_max = n_max;
     len = lengths;
+    N_max = 0;
+    for (int n : len) N_max = std::max(N_max, n);
     off.assign(uz(B) + 1, 0);
     for (std::size_t b = 0; b < uz(B); ++b) off[b + 1] = off[b] + len[b];
     P = off[uz(B)];
@@ -72,10 +74,11 @@ struct Layout {
 struct SeqLayout {
   int B = 0, N_max = 0, P = 0, steps = 0;
   std::vector<int> n, len, rank, active, step_off;
-  void build(const std::vector<int>& lengths, int n_max) {
+  void build(const std::vector<int>& lengths) {
     B = static_cast<int>(lengths.size());
-    N_max = n_max;
     n = lengths;
+    N_max = 0;
+    for (int v : n) N_max = std::max(N_max, v);
     len.resize(uz(B));
     for (std::size_t b = 0; b < uz(B); ++b) len[b] = std::max(n[b], 1);
     std::vector<int> order(uz(B));
@@ -98,18 +101,21 @@ struct SeqLayout {
   int real(int b) const { return n[uz(b)]; }
 };
 
-// [7 x P]: the valid rows; rows beyond real(b) (only the n = 0 step of SeqLayout) get kPaddingRow.
+// [7 x P]: the valid rows; rows beyond real(b) (only the n = 0 step of SeqLayout) get kPaddingRow. A sample-major
+// Layout has the batch's own order, so its input is the batch's rows as they are.
 template <class S, class L>
 void pack_other(const Batch<S>& batch, const L& lay, Mat<S>& X) {
-  X.resize(kOtherDim, lay.P);
-  for (int b = 0; b < lay.B; ++b) {
-    for (int i = 0; i < lay.rows(b); ++i) {
-      const Idx c = lay.col(b, i);
-      if (i < lay.real(b)) {
-        const S* src = batch.other.data() + (uz(b) * uz(batch.N_max) + uz(i)) * kOtherDim;
-        for (int k = 0; k < kOtherDim; ++k) X(k, c) = src[k];
-      } else {
-        for (int k = 0; k < kOtherDim; ++k) X(k, c) = static_cast<S>(kPaddingRow[k]);
+  if constexpr (std::is_same_v<L, Layout>) {
+    X = Eigen::Map<const Mat<S>>(batch.other.data(), kOtherDim, lay.P);
+  } else {
+    X.resize(kOtherDim, lay.P);
+    for (int b = 0; b < lay.B; ++b) {
+      const S* src = batch.rows(b);
+      for (int i = 0; i < lay.rows(b); ++i) {
+        const Idx c = lay.col(b, i);
+        const double* pad = kPaddingRow;
+        for (int k = 0; k < kOtherDim; ++k)
+          X(k, c) = i < lay.real(b) ? src[uz(i) * kOtherDim + uz(k)] : static_cast<S>(pad[k]);
       }
     }
   }
@@ -129,14 +135,20 @@ void pack_host(const Batch<S>& batch, Mat<S>& H) {
   }
 }
 
-// Scatters the gradient of the packed rows into [B, N_max, 7]; padding (and the n = 0 padding row) gets 0.
+// The gradient of the batch's rows, [P, 7] in the batch's order (the n = 0 padding row of SeqLayout is dropped).
 template <class S, class L>
 void unpack_other_grad(const L& lay, const Mat<S>& gX, std::vector<S>& dother) {
-  dother.assign(uz(lay.B) * uz(lay.N_max) * kOtherDim, S(0));
-  for (int b = 0; b < lay.B; ++b) {
-    for (int i = 0; i < lay.real(b); ++i) {
-      S* dst = dother.data() + (uz(b) * uz(lay.N_max) + uz(i)) * kOtherDim;
-      for (int k = 0; k < kOtherDim; ++k) dst[k] = gX(k, lay.col(b, i));
+  if constexpr (std::is_same_v<L, Layout>) {
+    dother.assign(gX.data(), gX.data() + gX.size());
+  } else {
+    std::size_t rows = 0;
+    for (int b = 0; b < lay.B; ++b) rows += uz(lay.real(b));
+    dother.assign(rows * kOtherDim, S(0));
+    S* dst = dother.data();
+    for (int b = 0; b < lay.B; ++b) {
+      for (int i = 0; i < lay.real(b); ++i, dst += kOtherDim) {
+        for (int k = 0; k < kOtherDim; ++k) dst[k] = gX(k, lay.col(b, i));
+      }
     }
   }
 }

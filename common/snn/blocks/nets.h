@@ -25,7 +25,7 @@ struct SpikeGtrNet {
     head.add_params(ps, "actor", cfg.atf, cfg.host_hidden, cfg.fc2, cfg.n_actions);
   }
   void forward(const ParamSet<S>& ps, const Batch<S>& batch, std::vector<S>& logits) {
-    lay.build(batch.lengths, batch.N_max);
+    lay.build(batch.lengths);
     const Mat<S>& o2 = trunk.forward(ps, lay, T, batch);
     head.forward(ps, T, batch, pool.forward(ps, lay, T, o2), logits);
   }
@@ -59,7 +59,7 @@ struct GtrMeanNet {
   }
   // y [B, K]. A sample with no other agent pools to 0.
   void forward(const ParamSet<S>& ps, const Batch<S>& batch, std::vector<S>& y) {
-    lay.build(batch.lengths, batch.N_max);
+    lay.build(batch.lengths);
     const Mat<S>& o2 = trunk.forward(ps, lay, batch);
     scale = mean_scale<S>(lay.len);
     pool_rows(lay, 1, o2, scale, pooled);
