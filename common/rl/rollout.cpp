@@ -112,19 +112,33 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
   //    are recorded, greedy ones take the arg-max and are not.
   batch_.clear();
   who_.clear();
+  reused_.clear();
+  bool any_reused = false;
   for (std::size_t e = 0; e < envs_.size(); ++e) {
     const sim::World& w = envs_[e].world;
     for (int i = 0; i < w.num_agents(); ++i) {
       const auto role = envs_[e].roles[static_cast<std::size_t>(i)];
       if ((role != sim::AgentRole::kLearning && role != sim::AgentRole::kGreedy) || w.agent(i).done) continue;
-      sim::observe(w, i, cfg_.max_others, raw_);
-      const auto slot = batch_.add(raw_.num_others);
-      sim::normalize(raw_, sim::NormPrecision::kTrain, slot.host, slot.other);
+      NextInput& next = envs_[e].buffers[static_cast<std::size_t>(i)].next;
+      const bool reuse = next.valid && next.policy_version == policy_version && next.max_others == cfg_.max_others;
+      next.valid = false;
+      const int n = reuse ? static_cast<int>(next.rows.size() / snn::kOtherDim) : -1;
+      if (!reuse) sim::observe(w, i, cfg_.max_others, raw_);
+      const auto slot = batch_.add(reuse ? n : raw_.num_others);
+      if (reuse) {
+        std::copy(next.host.begin(), next.host.end(), slot.host.begin());
+        std::copy(next.rows.begin(), next.rows.end(), slot.other.begin());
+      } else {
+        sim::normalize(raw_, sim::NormPrecision::kTrain, slot.host, slot.other);
+      }
+      reused_.push_back(reuse ? 1 : 0);
+      any_reused = any_reused || reuse;
+      reused_inputs_ += reuse ? 1 : 0;
       who_.emplace_back(e, static_cast<std::size_t>(i));
       if (role == sim::AgentRole::kGreedy) continue;
       Transition t;
       std::copy(slot.host.begin(), slot.host.end(), t.host.begin());
-      t.n = raw_.num_others;
+      t.n = batch_.lengths.back();
       t.other.assign(slot.other.begin(), slot.other.end());
       t.policy_version = policy_version;
       envs_[e].buffers[static_cast<std::size_t>(i)].steps.push_back(std::move(t));
@@ -134,7 +148,7 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
   for (std::size_t e = 0; e < envs_.size(); ++e) actions[e].assign(envs_[e].world.agents().size(), sim::Action{});
   if (batch_.B > 0) {
     actor_.act_logits(batch_, logits_);
-    critic_.forward(batch_, values_);
+    evaluate_values(any_reused);
     const int k = actor_.n_actions();
     const std::vector<float> logp = snn::log_softmax(logits_, k);
     const std::vector<float> probs = snn::softmax(logits_, k);
@@ -214,6 +228,14 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
       const auto [e, i] = need_bootstrap[r];
       pushed += static_cast<int>(envs_[e].buffers[i].steps.size());
       flush_segment(e, i, values_[r], false, sink);
+      NextInput& next = envs_[e].buffers[i].next;
+      const int b = static_cast<int>(r);
+      next.valid = true;
+      next.policy_version = policy_version;
+      next.max_others = cfg_.max_others;
+      std::copy(batch_.host.begin() + 4 * b, batch_.host.begin() + 4 * (b + 1), next.host.begin());
+      next.rows.assign(batch_.rows(b), batch_.rows(b) + static_cast<std::ptrdiff_t>(batch_.lengths[r]) * snn::kOtherDim);
+      next.value = values_[r];
     }
   }
   for (std::size_t e = 0; e < envs_.size(); ++e) {
@@ -223,6 +245,27 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
     }
   }
   return pushed;
+}
+
+void RolloutCore::evaluate_values(bool any_reused) {
+  if (!any_reused) {
+    critic_.forward(batch_, values_);
+    return;
+  }
+  // Rows whose value is known already are left out of the critic's batch.
+  critic_batch_.clear();
+  for (int r = 0; r < batch_.B; ++r) {
+    if (reused_[static_cast<std::size_t>(r)] == 0) {
+      critic_batch_.add(batch_.host.data() + 4 * r, batch_.lengths[static_cast<std::size_t>(r)], batch_.rows(r));
+    }
+  }
+  if (critic_batch_.B > 0) critic_.forward(critic_batch_, critic_values_);
+  values_.resize(static_cast<std::size_t>(batch_.B));
+  std::size_t c = 0;
+  for (std::size_t r = 0; r < values_.size(); ++r) {
+    const auto [e, i] = who_[r];
+    values_[r] = reused_[r] != 0 ? envs_[e].buffers[i].next.value : critic_values_[c++];
+  }
 }
 
 EpisodeStats RolloutCore::take_stats() {

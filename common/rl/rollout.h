@@ -3,6 +3,7 @@
 // (sampled actions, one batched forward over all environments), the others follow the policy mix; per-agent
 // segments of up to T_train steps with bootstrapping go to an ExperienceSink. Episodes continue across segments
 // and across updates. Every random draw comes from streams derived from (seed, worker, env, episode).
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -64,16 +65,31 @@ class RolloutCore {
   const std::vector<sim::AgentRole>& roles(std::size_t env) const { return envs_.at(env).roles; }
 
   EpisodeStats take_stats();
+  // Batch rows whose input and value came from a segment cut's s' instead of a new observation and evaluation.
+  std::int64_t reused_inputs() const { return reused_inputs_; }
 
   // Exact state of every environment (worlds, roles, buffers, random streams) for checkpoints.
   std::string save_state() const;
   void load_state(const std::string& blob);
 
  private:
+  // s' of a segment cut by length, observed and evaluated once for its bootstrap: the next step acts on it without
+  // observing or evaluating it again, as long as the weights (policy version) and the sensing range are the same.
+  // It never outlives a weight change, so a checkpoint (taken between an update and the next collection) need not
+  // hold it.
+  struct NextInput {
+    bool valid = false;
+    std::int64_t policy_version = 0;
+    int max_others = 0;
+    std::array<float, 4> host{};
+    std::vector<float> rows;
+    float value = 0;
+  };
   struct AgentBuffer {
     std::vector<Transition> steps;
     double episode_reward = 0;
     bool finished = false;
+    NextInput next;
   };
   struct Env {
     sim::World world;
@@ -85,6 +101,8 @@ class RolloutCore {
 
   void reset_env(std::size_t e);
   void flush_segment(std::size_t e, std::size_t agent, float bootstrap, bool terminal, ExperienceSink& sink);
+  // values_ for every row of batch_: the critic on the rows not reused from a NextInput.
+  void evaluate_values(bool any_reused);
 
   RolloutConfig cfg_;
   snn::ActorNet<float>& actor_;
@@ -93,9 +111,11 @@ class RolloutCore {
   sim::NonCooperativePolicy noncoop_;
   sim::StaticPolicy static_;
   EpisodeStats stats_;
+  std::int64_t reused_inputs_ = 0;
   // Scratch reused every step.
-  snn::Batch<float> batch_;
-  std::vector<float> logits_, values_;
+  snn::Batch<float> batch_, critic_batch_;
+  std::vector<float> logits_, values_, critic_values_;
+  std::vector<char> reused_;  // per batch row: its input and value come from the agent's NextInput
   std::vector<std::pair<std::size_t, std::size_t>> who_;  // (env, agent) per batch row
   sim::RawObservation raw_;
 };

@@ -75,12 +75,48 @@ TEST_CASE("segments are cut at T_train and bootstrap from V of the next observat
       if (a.terminal) continue;  // the next segment belongs to a new episode
       const rl::Transition& last = a.steps.back();
       const rl::Transition& next = list[k + 1]->steps.front();
-      // last.adv = r + gamma V(s') - V(s), where V(s') is the value stored with the next observation.
-      CHECK(last.adv == Approx(last.reward + 0.99f * next.value - last.value).margin(1e-5));
+      // last.adv = r + gamma V(s') - V(s), where V(s') is the value stored with the next observation: the very
+      // number (s' is evaluated once, at the cut, and the next step reuses it), so the equality is exact.
+      const double delta = static_cast<double>(last.reward) + 0.99 * static_cast<double>(next.value) -
+                           static_cast<double>(last.value);
+      CHECK(last.adv == static_cast<float>(delta));
       ++checked;
     }
   }
   CHECK(checked > 0);
+}
+
+TEST_CASE("the s' of a segment cut is observed and evaluated once, and the data are those of observing it again", "[rl][rollout]") {
+  Nets nets;
+  const rl::RolloutConfig c = cfg(4, 2.5);
+  // `once` keeps one policy version, so each cut's s' (observed and valued for the bootstrap) is what the next step
+  // acts on; `again` changes the version every step, which forbids that and observes and values s' a second time.
+  rl::RolloutCore once(c, *nets.actor, *nets.critic), again(c, *nets.actor, *nets.critic);
+  Capture so, sa;
+  for (int s = 0; s < 60; ++s) {
+    once.step(so, 0.2, 0);
+    again.step(sa, 0.2, s);
+  }
+  CHECK(once.reused_inputs() > 10);
+  CHECK(again.reused_inputs() == 0);
+  REQUIRE(so.segs.size() == sa.segs.size());
+  for (std::size_t i = 0; i < so.segs.size(); ++i) {
+    const auto& x = so.segs[i];
+    const auto& y = sa.segs[i];
+    REQUIRE(x.steps.size() == y.steps.size());
+    for (std::size_t k = 0; k < x.steps.size(); ++k) {
+      INFO("segment " << i << " step " << k);
+      CHECK(x.steps[k].host == y.steps[k].host);
+      CHECK(x.steps[k].other == y.steps[k].other);
+      CHECK(x.steps[k].action == y.steps[k].action);
+      CHECK(x.steps[k].logp == y.steps[k].logp);
+      // Eigen's products round a sample's column differently with the batch's size (in a scratch run of the cpu
+      // critic, 250 of 400 samples changed their last bits alone, 138 in pairs), so a value evaluated in another
+      // batch can differ in its last bits.
+      CHECK(x.steps[k].value == Approx(y.steps[k].value).epsilon(1e-6).margin(1e-7));
+      CHECK(x.steps[k].adv == Approx(y.steps[k].adv).epsilon(1e-5).margin(1e-6));
+    }
+  }
 }
 
 TEST_CASE("episode ends, timeouts included, bootstrap from zero", "[rl][rollout]") {
