@@ -3,7 +3,9 @@
 #include <google/protobuf/io/coded_stream.h>
 #include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -216,6 +218,69 @@ std::int64_t blob_scalars(const pb::RepeatedPtrField<TensorBlob>& blobs) {
   std::int64_t n = 0;
   for (const auto& b : blobs) n += shape_scalars(b.shape());
   return n;
+}
+
+namespace {
+
+// Sums `blobs` into `sum` (sized on the first call), checking they match `ref` (names[0]'s tensors).
+void accumulate_blobs(const pb::RepeatedPtrField<TensorBlob>& ref, const pb::RepeatedPtrField<TensorBlob>& blobs,
+                      const std::string& net, const std::string& what, std::vector<std::vector<double>>& sum) {
+  if (blobs.size() != ref.size()) {
+    throw InputError(what + ": " + std::to_string(blobs.size()) + " " + net + " tensors, the first checkpoint has " +
+                     std::to_string(ref.size()));
+  }
+  sum.resize(static_cast<std::size_t>(ref.size()));
+  for (int i = 0; i < ref.size(); ++i) {
+    const TensorBlob& b = blobs[i];
+    if (b.name() != ref[i].name() || !std::equal(b.shape().begin(), b.shape().end(), ref[i].shape().begin(),
+                                                 ref[i].shape().end())) {
+      throw InputError(what + ": " + net + " tensor " + std::to_string(i) + " is '" + b.name() + "' " + shape_of(b) +
+                       ", the first checkpoint has '" + ref[i].name() + "' " + shape_of(ref[i]));
+    }
+    const std::vector<float> v = blob_values(b, what);
+    auto& acc = sum[static_cast<std::size_t>(i)];
+    acc.resize(v.size(), 0.0);
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      if (!std::isfinite(v[k])) {
+        throw InputError(what + ": " + net + " tensor '" + b.name() + "' holds a non-finite value at " +
+                         std::to_string(k));
+      }
+      acc[k] += static_cast<double>(v[k]);
+    }
+  }
+}
+
+void store_mean(const std::vector<std::vector<double>>& sum, std::size_t count, pb::RepeatedPtrField<TensorBlob>* out) {
+  for (int i = 0; i < out->size(); ++i) {
+    TensorBlob& b = (*out)[i];
+    const auto& acc = sum[static_cast<std::size_t>(i)];
+    std::vector<float> mean(acc.size());
+    for (std::size_t k = 0; k < acc.size(); ++k) mean[k] = static_cast<float>(acc[k] / static_cast<double>(count));
+    const std::vector<int> shape(b.shape().begin(), b.shape().end());
+    const std::string name = b.name();  // fill_blob clears the blob first
+    fill_blob(b, name, shape, mean);
+  }
+}
+
+}  // namespace
+
+Checkpoint average_weights(const std::vector<Checkpoint>& cks, const std::vector<std::string>& names) {
+  if (cks.empty()) throw UsageError("average_weights: no checkpoints");
+  if (names.size() != cks.size()) throw UsageError("average_weights: one name per checkpoint");
+  std::size_t newest = 0;
+  for (std::size_t i = 1; i < cks.size(); ++i) {
+    if (cks[i].update() > cks[newest].update()) newest = i;
+  }
+  std::vector<std::vector<double>> actor_sum, critic_sum;
+  for (std::size_t i = 0; i < cks.size(); ++i) {
+    accumulate_blobs(cks[0].actor(), cks[i].actor(), "actor", names[i], actor_sum);
+    accumulate_blobs(cks[0].critic(), cks[i].critic(), "critic", names[i], critic_sum);
+  }
+  Checkpoint out = cks[newest];
+  store_mean(actor_sum, cks.size(), out.mutable_actor());
+  store_mean(critic_sum, cks.size(), out.mutable_critic());
+  out.set_created_unix_s(static_cast<std::int64_t>(std::time(nullptr)));
+  return out;
 }
 
 std::string describe(const Checkpoint& ckp) {

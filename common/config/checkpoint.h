@@ -45,6 +45,12 @@ void unpack_params(const google::protobuf::RepeatedPtrField<TensorBlob>& blobs, 
 // Number of scalars in a list of blobs (product of shapes).
 std::int64_t blob_scalars(const google::protobuf::RepeatedPtrField<TensorBlob>& blobs);
 
+// Weight averaging (`casrl ckpt average`): the newest of `cks` (highest update; the first on a tie) with every
+// actor and critic tensor replaced by the element-wise mean over all of them, summed in double. Everything else
+// (Adam moments, counters, streams, rollout state) is the newest one's. InputError naming names[i] and the tensor
+// when the checkpoints' tensors differ in name, order or shape, or a value is not finite; nothing is returned then.
+Checkpoint average_weights(const std::vector<Checkpoint>& cks, const std::vector<std::string>& names);
+
 // Human-readable summary (what `casrl ckpt info` prints).
 std::string describe(const Checkpoint& ckp);
 

@@ -1,4 +1,5 @@
-// `casrl train`, `ckpt info`, `plot` and `eval --policy ckpt:` end to end, with their errors and exit codes.
+// `casrl train`, `ckpt info`, `ckpt average`, `plot` and `eval --policy ckpt:` end to end, with their errors and exit
+// codes.
 #include <catch2/catch.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -88,6 +89,47 @@ TEST_CASE("train, inspect, plot and evaluate a checkpoint", "[cli][train]") {
   CHECK(bad.code == 3);
   CHECK(bad.output.find("bad.ckpt") != std::string::npos);
   CHECK(run("eval --policy ckpt:" + (dir / "bad.ckpt").string() + " --agents 2 --out " + (dir / "e2").string()).code == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ckpt average writes the mean weights of a run's checkpoints, which evaluate, and keeps an existing file", "[cli][train]") {
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_average_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  REQUIRE(run("train --preset tiny --updates 2 --run-dir " + dir.string()).code == 0);
+  fs::copy_file(dir / "checkpoint.ckpt", dir / "u2.ckpt");
+  REQUIRE(run("train --preset tiny --updates 4 --resume --run-dir " + dir.string()).code == 0);
+  const std::string u2 = (dir / "u2.ckpt").string(), u4 = (dir / "checkpoint.ckpt").string();
+  const fs::path out = dir / "mean.ckpt";
+  const Result a = run("ckpt average " + u2 + " " + u4 + " --out " + out.string());
+  INFO(a.output);
+  REQUIRE(a.code == 0);
+  CHECK(a.output.find("mean weights of 2 checkpoints (updates 2-4); the rest is update 4's") != std::string::npos);
+  const auto mean = casrl::config::read_checkpoint(out);
+  const auto c2 = casrl::config::read_checkpoint(u2), c4 = casrl::config::read_checkpoint(u4);
+  CHECK(mean.update() == 4);
+  const auto v = casrl::config::blob_values(mean.actor(0), "mean"), v2 = casrl::config::blob_values(c2.actor(0), "u2"),
+             v4 = casrl::config::blob_values(c4.actor(0), "u4");
+  REQUIRE(v.size() == v2.size());
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    REQUIRE(v[k] == static_cast<float>((static_cast<double>(v2[k]) + static_cast<double>(v4[k])) / 2.0));
+  }
+  const Result ev = run("eval --policy ckpt:" + out.string() + " --agents 2 --out " + (dir / "e").string());
+  INFO(ev.output);
+  CHECK(ev.code == 0);
+  // An existing --out is kept unless --force; a damaged input is named (exit 3) and writes nothing.
+  const std::string before = slurp(out);
+  const Result again = run("ckpt average " + u2 + " " + u4 + " --out " + out.string());
+  CHECK(again.code == 2);
+  CHECK(again.output.find("exists; pass --force") != std::string::npos);
+  CHECK(slurp(out) == before);
+  std::string bytes = slurp(u2);
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x5a);
+  std::ofstream(dir / "bad.ckpt", std::ios::binary) << bytes;
+  const Result bad = run("ckpt average " + (dir / "bad.ckpt").string() + " " + u4 + " --out " + (dir / "m2.ckpt").string());
+  CHECK(bad.code == 3);
+  CHECK(bad.output.find("bad.ckpt") != std::string::npos);
+  CHECK(!fs::exists(dir / "m2.ckpt"));
+  CHECK(run("ckpt average " + u4 + " --out " + (dir / "m3.ckpt").string()).code == 2);  // one file is no average
   fs::remove_all(dir);
 }
 

@@ -301,3 +301,63 @@ TEST_CASE("checkpoint: unpack_params checks names and shapes", "[checkpoint]") {
   cfg::pack_params(nets.critic->params(), &critic);
   CHECK_THAT(message(critic), Contains("ckpt.bin actor") && Contains("missing"));
 }
+
+TEST_CASE("checkpoint: averaging takes the element-wise mean of the weights and the newest one's other state",
+          "[checkpoint]") {
+  const auto tiny = cfg::preset("tiny");
+  const auto a = make_nets(tiny, 11), b = make_nets(tiny, 12), c = make_nets(tiny, 13);
+  cfg::Checkpoint ca = sample_checkpoint(a), cb = sample_checkpoint(b), cc = sample_checkpoint(c);
+  ca.set_update(100);
+  cb.set_update(300);  // the newest
+  cc.set_update(200);
+  cb.mutable_adam()->set_step(999);
+  cb.mutable_stats()->set_samples(55555);
+  const cfg::Checkpoint m = cfg::average_weights({ca, cb, cc}, {"a.ckpt", "b.ckpt", "c.ckpt"});
+  CHECK(m.update() == 300);
+  CHECK(m.adam().step() == 999);
+  CHECK(m.stats().samples() == 55555);
+  auto avg = make_nets(tiny, 14);
+  cfg::unpack_params(m.actor(), avg.actor->params(), "mean actor");
+  cfg::unpack_params(m.critic(), avg.critic->params(), "mean critic");
+  for (std::size_t i = 0; i < avg.actor->params().size(); ++i) {
+    const auto& p = avg.actor->params()[i];
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      const double want = (static_cast<double>(a.actor->params()[i].value[k]) +
+                           static_cast<double>(b.actor->params()[i].value[k]) +
+                           static_cast<double>(c.actor->params()[i].value[k])) / 3.0;
+      REQUIRE(p.value[k] == static_cast<float>(want));
+    }
+  }
+  const auto& q = avg.critic->params()[0];
+  CHECK(q.value[0] == static_cast<float>((static_cast<double>(a.critic->params()[0].value[0]) +
+                                          static_cast<double>(b.critic->params()[0].value[0]) +
+                                          static_cast<double>(c.critic->params()[0].value[0])) / 3.0));
+  CHECK(q.value[0] != b.critic->params()[0].value[0]);
+}
+
+TEST_CASE("checkpoint: averaging refuses other networks and non-finite weights, naming the file and tensor",
+          "[checkpoint]") {
+  const auto tiny = cfg::preset("tiny");
+  const cfg::Checkpoint good = sample_checkpoint(make_nets(tiny, 21));
+  auto message = [](const std::vector<cfg::Checkpoint>& cks) {
+    try {
+      (void)cfg::average_weights(cks, {"one.ckpt", "two.ckpt"});
+    } catch (const casrl::InputError& e) {
+      return std::string(e.what());
+    }
+    FAIL("expected an InputError");
+    return std::string();
+  };
+  cfg::Checkpoint reshaped = good;
+  reshaped.mutable_actor(0)->set_shape(0, reshaped.actor(0).shape(0) + 1);
+  CHECK_THAT(message({good, reshaped}), Contains("two.ckpt") && Contains(good.actor(0).name()));
+  cfg::Checkpoint fewer = good;
+  fewer.mutable_critic()->RemoveLast();
+  CHECK_THAT(message({good, fewer}), Contains("two.ckpt") && Contains("critic tensors"));
+  cfg::Checkpoint nan = good;
+  auto values = cfg::blob_values(nan.actor(1), "x");
+  values[0] = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<int> shape(nan.actor(1).shape().begin(), nan.actor(1).shape().end());
+  cfg::fill_blob(*nan.mutable_actor(1), good.actor(1).name(), shape, values);
+  CHECK_THAT(message({nan, good}), Contains("one.ckpt") && Contains("non-finite") && Contains(good.actor(1).name()));
+}

@@ -1,7 +1,10 @@
-// `casrl ckpt info FILE`: what a training checkpoint holds (config, widths, update, parameters, Adam, streams).
+// `casrl ckpt info FILE`: what a training checkpoint holds (config, widths, update, parameters, Adam, streams);
+// `casrl ckpt average`: the mean weights of several checkpoints of a run.
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
 #include "config/checkpoint.h"
@@ -67,7 +70,7 @@ void add_ckpt_catalogue_commands(CLI::App& ckpt) {
 }  // namespace
 
 void add_ckpt_command(CLI::App& app) {
-  auto* ckpt = app.add_subcommand("ckpt", "Training checkpoints: inspect, list a run's catalogue, pull from a running learner");
+  auto* ckpt = app.add_subcommand("ckpt", "Training checkpoints: inspect, average, list a run's catalogue, pull from a running learner");
   ckpt->require_subcommand(1);
   auto file = std::make_shared<std::string>();
   auto* info = ckpt->add_subcommand("info", "Print what a checkpoint holds (exit 3 if it is missing or damaged)");
@@ -79,6 +82,36 @@ void add_ckpt_command(CLI::App& app) {
     std::fflush(stdout);
   });
   add_ckpt_catalogue_commands(*ckpt);
+
+  struct AverageArgs {
+    std::vector<std::string> files;
+    std::string out;
+    bool force = false;
+  };
+  auto av = std::make_shared<AverageArgs>();
+  auto* average = ckpt->add_subcommand(
+      "average", "Average the weights of checkpoints of one run (the newest one's state otherwise), for evaluation");
+  average->add_option("files", av->files, "Checkpoint files (at least 2, same networks)")->required()->expected(2, -1);
+  average->add_option("--out", av->out, "File to write (atomically)")->required();
+  average->add_flag("--force", av->force, "Overwrite --out if it exists");
+  average->callback([av] {
+    if (std::filesystem::exists(av->out) && !av->force) {
+      throw UsageError(av->out + " exists; pass --force to overwrite it");
+    }
+    std::vector<config::Checkpoint> cks;
+    for (const auto& f : av->files) cks.push_back(config::read_checkpoint(f));
+    const config::Checkpoint mean = config::average_weights(cks, av->files);
+    config::write_checkpoint(av->out, mean);
+    std::int64_t lo = cks[0].update(), hi = cks[0].update();
+    for (const auto& c : cks) {
+      lo = std::min<std::int64_t>(lo, c.update());
+      hi = std::max<std::int64_t>(hi, c.update());
+    }
+    std::printf("%s: mean weights of %zu checkpoints (updates %lld-%lld); the rest is update %lld's\n",
+                av->out.c_str(), cks.size(), static_cast<long long>(lo), static_cast<long long>(hi),
+                static_cast<long long>(mean.update()));
+    std::fflush(stdout);
+  });
 }
 
 }  // namespace casrl::cli
