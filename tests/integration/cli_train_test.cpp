@@ -1,4 +1,4 @@
-// `casrl train`, `ckpt info`, `ckpt average`, `plot` and `eval --policy ckpt:` end to end, with their errors and exit
+// `casrl train`, `bc`, `ckpt info`, `ckpt average`, `plot` and `eval --policy ckpt:` end to end, with their errors and exit
 // codes.
 #include <catch2/catch.hpp>
 #include <sys/wait.h>
@@ -130,6 +130,33 @@ TEST_CASE("ckpt average writes the mean weights of a run's checkpoints, which ev
   CHECK(bad.output.find("bad.ckpt") != std::string::npos);
   CHECK(!fs::exists(dir / "m2.ckpt"));
   CHECK(run("ckpt average " + u4 + " --out " + (dir / "m3.ckpt").string()).code == 2);  // one file is no average
+  fs::remove_all(dir);
+}
+
+TEST_CASE("bc writes an update-0 checkpoint cloned from ORCA that train --init-from continues, and keeps an existing file", "[cli][train]") {
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_bc_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path out = dir / "bc.ckpt";
+  const Result b = run("bc --preset tiny --samples 2000 --epochs 2 --out " + out.string());
+  INFO(b.output);
+  REQUIRE(b.code == 0);
+  CHECK(b.output.find("behaviour-cloned from ORCA (2 epochs of") != std::string::npos);
+  CHECK(b.output.find("held-out agreement") != std::string::npos);
+  CHECK(b.output.find("epoch 2: cross-entropy") != std::string::npos);
+  const auto ck = casrl::config::read_checkpoint(out);
+  CHECK(ck.update() == 0);
+  const Result t = run("train --preset tiny --updates 2 --init-from " + out.string() + " --run-dir " + (dir / "run").string());
+  INFO(t.output);
+  CHECK(t.code == 0);
+  CHECK(fs::exists(dir / "run" / "checkpoint.ckpt"));
+  const std::string before = slurp(out);
+  const Result again = run("bc --preset tiny --samples 2000 --epochs 1 --out " + out.string());
+  CHECK(again.code == 2);
+  CHECK(again.output.find("exists; pass --force") != std::string::npos);
+  CHECK(slurp(out) == before);
+  CHECK(run("bc --preset tiny --samples 0 --out " + (dir / "x.ckpt").string()).code == 2);
+  CHECK(!fs::exists(dir / "x.ckpt"));
   fs::remove_all(dir);
 }
 

@@ -30,6 +30,7 @@ casrl_add_test(snn_lstm_critic_test SOURCES snn_lstm_critic_test.cpp LIBS casrl:
 casrl_add_test(snn_ablation_test SOURCES snn_ablation_test.cpp LIBS casrl::snn)
 casrl_add_test(rl_experience_test SOURCES rl_experience_test.cpp LIBS casrl::rl)
 casrl_add_test(rl_rollout_test SOURCES rl_rollout_test.cpp LIBS casrl::rl)
+casrl_add_test(rl_behaviour_cloning_test SOURCES rl_behaviour_cloning_test.cpp LIBS casrl::rl casrl::config)
 casrl_add_test(rl_energy_test SOURCES rl_energy_test.cpp LIBS casrl::rl casrl::eval)
 casrl_add_test(rl_snn_policy_test SOURCES rl_snn_policy_test.cpp LIBS casrl::rl casrl::eval)
 casrl_add_test(transport_codec_test SOURCES transport_codec_test.cpp LIBS casrl::transport)

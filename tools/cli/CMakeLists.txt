@@ -1,5 +1,5 @@
 # The `casrl` command-line tool. Each subcommand lives in its own cmd_*.cpp.
-add_executable(casrl_cli main.cpp cli_util.cpp cmd_eval.cpp cmd_bench.cpp cmd_train.cpp cmd_nn.cpp cmd_ckpt.cpp cmd_plot.cpp cmd_energy.cpp cmd_demo.cpp cmd_fleet.cpp cmd_monitor.cpp cmd_bench_dds.cpp
+add_executable(casrl_cli main.cpp cli_util.cpp cmd_eval.cpp cmd_bench.cpp cmd_train.cpp cmd_bc.cpp cmd_nn.cpp cmd_ckpt.cpp cmd_plot.cpp cmd_energy.cpp cmd_demo.cpp cmd_fleet.cpp cmd_monitor.cpp cmd_bench_dds.cpp
   cmd_testcases.cpp cmd_chaos.cpp netns_hosts.cpp cmd_serve.cpp cmd_robots.cpp cmd_bench_serve.cpp cmd_security.cpp cmd_fleet_submit.cpp cmd_health.cpp cmd_deploy_k8s.cpp)
 set_target_properties(casrl_cli PROPERTIES OUTPUT_NAME casrl)
 target_link_libraries(casrl_cli PRIVATE casrl::core casrl::snn casrl::sim casrl::eval casrl::rl casrl::config casrl::transport casrl::metrics casrl_policy_core casrl::security CLI11::CLI11 spdlog::spdlog

@@ -15,6 +15,7 @@ void add_nn_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_train_command(CLI::App& app);
+void add_bc_command(CLI::App& app);  // cmd_bc.cpp
 void add_demo_command(CLI::App& app);
 void add_ckpt_command(CLI::App& app);
 void add_plot_command(CLI::App& app);

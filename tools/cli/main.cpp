@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   casrl::cli::add_eval_command(app);
   casrl::cli::add_bench_command(app);
   casrl::cli::add_train_command(app);
+  casrl::cli::add_bc_command(app);
   casrl::cli::add_demo_command(app);
   casrl::cli::add_nn_command(app);
   casrl::cli::add_ckpt_command(app);
