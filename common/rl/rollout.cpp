@@ -233,7 +233,8 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
       next.valid = true;
       next.policy_version = policy_version;
       next.max_others = cfg_.max_others;
-      std::copy(batch_.host.begin() + 4 * b, batch_.host.begin() + 4 * (b + 1), next.host.begin());
+      std::copy(batch_.host.begin() + snn::kHostDim * b, batch_.host.begin() + snn::kHostDim * (b + 1),
+                next.host.begin());
       next.rows.assign(batch_.rows(b), batch_.rows(b) + static_cast<std::ptrdiff_t>(batch_.lengths[r]) * snn::kOtherDim);
       next.value = values_[r];
     }
@@ -256,7 +257,8 @@ void RolloutCore::evaluate_values(bool any_reused) {
   critic_batch_.clear();
   for (int r = 0; r < batch_.B; ++r) {
     if (reused_[static_cast<std::size_t>(r)] == 0) {
-      critic_batch_.add(batch_.host.data() + 4 * r, batch_.lengths[static_cast<std::size_t>(r)], batch_.rows(r));
+      critic_batch_.add(batch_.host.data() + snn::kHostDim * r, batch_.lengths[static_cast<std::size_t>(r)],
+                        batch_.rows(r));
     }
   }
   if (critic_batch_.B > 0) critic_.forward(critic_batch_, critic_values_);
