@@ -183,12 +183,25 @@ bool straight_lines_conflict_free(const AgentSpec& a, const AgentSpec& b, double
   return min_dist_linear(px, py, rvx, rvy, t2) >= clearance_m;
 }
 
-Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng) {
+int draw_agent_count(const ScenarioConfig& cfg, SplitMix64& rng) {
   if (cfg.min_agents < 2 || cfg.max_agents < cfg.min_agents) {
     throw UsageError("scenario agent range must satisfy 2 <= min_agents <= max_agents");
   }
+  // The spec's draw, kept bit for bit so that runs made before the option existed resume unchanged.
+  if (cfg.agent_count_exponent == 0.0) return static_cast<int>(rng.uniform_int(cfg.min_agents, cfg.max_agents));
+  double total = 0.0;
+  for (int n = cfg.min_agents; n <= cfg.max_agents; ++n) total += std::pow(n, -cfg.agent_count_exponent);
+  double u = rng.uniform() * total;
+  for (int n = cfg.min_agents; n < cfg.max_agents; ++n) {
+    u -= std::pow(n, -cfg.agent_count_exponent);
+    if (u < 0.0) return n;
+  }
+  return cfg.max_agents;
+}
+
+Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng) {
   Scenario sc;
-  const int n = static_cast<int>(rng.uniform_int(cfg.min_agents, cfg.max_agents));
+  const int n = draw_agent_count(cfg, rng);
   sc.agents.resize(static_cast<std::size_t>(n));
   for (AgentSpec& a : sc.agents) {
     // Max of two draws: biased toward fast agents (density proportional to s - min).

@@ -36,6 +36,8 @@ struct ScenarioConfig {
   double p_circle = 0.15;  // p_swap < u < p_swap + p_circle -> circle, else random
   int min_agents = 2;
   int max_agents = 4;  // 4 in stage 1, 10 in stage 2
+  // P(N = n) ~ n^-agent_count_exponent: 0 is uniform per scenario (spec), 1 uniform per agent-step.
+  double agent_count_exponent = 0.0;
   double min_speed_mps = 0.5, max_speed_mps = 2.0;  // v_pref = max of two uniform draws
   double min_radius_m = 0.2, max_radius_m = 0.8;
   double clearance_m = 0.2;  // extra clearance of the rejection tests
@@ -50,6 +52,8 @@ struct Scenario {
 };
 
 Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng);
+// The agent count of a training scenario: one draw from `rng` (uniform_int when the exponent is 0).
+int draw_agent_count(const ScenarioConfig& cfg, SplitMix64& rng);
 
 // True when agents moving straight at constant speed from start to goal (each stopping there) never come
 // closer than `clearance_m` centre to centre (the reference's if_permitStraightLineSoln).

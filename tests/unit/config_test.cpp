@@ -69,6 +69,7 @@ TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {
   CHECK(s.min_agents() == 2);
   CHECK(s.p_swap() == 0.15);
   CHECK(s.p_circle() == 0.15);
+  CHECK(s.agent_count_exponent() == 0.0);  // N uniform per scenario
   CHECK((s.min_speed_mps() == 0.5 && s.max_speed_mps() == 2.0));
   CHECK((s.min_radius_m() == 0.2 && s.max_radius_m() == 0.8));
   CHECK(s.random_heading());
@@ -307,6 +308,7 @@ TEST_CASE("config: validation names the key", "[config]") {
   check("scenario.mix.learning=-1", "scenario.mix.learning");
   check("scenario.mix.greedy=1.5", "scenario.mix.greedy");
   check("scenario.family=zigzag", "scenario.family");
+  check("scenario.agent_count_exponent=5", "scenario.agent_count_exponent = 5 is out of range [-4, 4]");
   check("actor.encoder=nope", "actor.encoder = 'nope'");
   check("critic.kind=nope", "critic.kind");
   check("world.dt_s=0", "world.dt_s");

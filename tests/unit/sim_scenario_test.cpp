@@ -213,3 +213,34 @@ TEST_CASE("the greedy share draws greedy agents that are not learning ones, and 
   }
   CHECK(std::abs(static_cast<double>(greedy) / agents - 0.45) < 0.05);
 }
+
+TEST_CASE("an agent-count exponent of 1 gives every N the same share of agents, 0 keeps the spec's uniform draw",
+          "[scenario]") {
+  sim::ScenarioConfig cfg;
+  cfg.max_agents = 10;
+  auto rng = casrl::make_stream(23, {0});
+  auto copy = rng;
+  // 0: the very draw of the spec (uniform_int), so runs from before the option continue bit for bit.
+  for (int i = 0; i < 1000; ++i) REQUIRE(sim::draw_agent_count(cfg, rng) == copy.uniform_int(2, 10));
+
+  const auto agent_shares = [&](double exponent) {
+    cfg.agent_count_exponent = exponent;
+    std::map<int, double> agents;
+    double total = 0;
+    for (int i = 0; i < 40000; ++i) {
+      const int n = sim::draw_agent_count(cfg, rng);
+      REQUIRE(n >= 2);
+      REQUIRE(n <= 10);
+      agents[n] += n;
+      total += n;
+    }
+    for (auto& [n, a] : agents) a /= total;
+    return agents;
+  };
+  const auto uniform = agent_shares(0.0);
+  CHECK(std::abs(uniform.at(2) - 2.0 / 54) < 0.005);
+  CHECK(std::abs(uniform.at(10) - 10.0 / 54) < 0.01);
+  const auto per_agent = agent_shares(1.0);
+  REQUIRE(per_agent.size() == 9);
+  for (const auto& [n, share] : per_agent) CHECK(std::abs(share - 1.0 / 9) < 0.01);
+}
