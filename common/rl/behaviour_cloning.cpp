@@ -17,6 +17,10 @@ namespace casrl::rl {
 
 namespace {
 
+// The first key of every behaviour-cloning stream ("bc"): no worker id or other run stream starts with it.
+constexpr std::uint64_t kBcStream = 0x6263;
+constexpr std::uint64_t kShuffleKey = 3;  // after the DemoSplit values
+
 constexpr double kMaxTurnRad = 0.5235987755982988;  // pi/6: the largest heading change of an action (spec §4)
 
 std::size_t uz(std::int64_t v) { return static_cast<std::size_t>(v); }
@@ -58,7 +62,7 @@ int nearest_action(const sim::Action& a, double pref_speed_mps) {
 }
 
 Demonstrations collect_orca_demonstrations(const config::TrainConfig& cfg, int max_agents, std::int64_t samples,
-                                           std::uint64_t seed) {
+                                           std::uint64_t seed, DemoSplit split) {
   if (samples <= 0) throw UsageError("behaviour cloning needs a positive number of samples, got " + std::to_string(samples));
   if (max_agents < 2) throw UsageError("behaviour cloning needs scenarios of at least 2 agents");
   const sim::ScenarioConfig scenario = config::scenario_config(cfg, max_agents);
@@ -74,7 +78,7 @@ Demonstrations collect_orca_demonstrations(const config::TrainConfig& cfg, int m
   std::vector<sim::Action> actions;
   std::vector<int> ids;
   for (std::int64_t ep = 0; static_cast<std::int64_t>(d.labels.size()) < samples; ++ep) {
-    SplitMix64 rng = make_stream(seed, {static_cast<std::uint64_t>(ep)});
+    SplitMix64 rng = make_stream(seed, {kBcStream, static_cast<std::uint64_t>(split), static_cast<std::uint64_t>(ep)});
     const sim::Scenario sc = sim::generate_training_scenario(scenario, rng);
     sim::World w(world_cfg);
     w.reset(sc.agents);
@@ -88,6 +92,7 @@ Demonstrations collect_orca_demonstrations(const config::TrainConfig& cfg, int m
       ids.clear();
       for (int i = 0; i < n; ++i) {
         const auto role = sc.roles[static_cast<std::size_t>(i)];
+        if (w.agent(i).done) continue;  // a finished agent no longer acts
         if (role == sim::AgentRole::kLearning || role == sim::AgentRole::kGreedy) ids.push_back(i);
       }
       std::vector<sim::Action> orca_actions(ids.size());
@@ -127,6 +132,8 @@ Demonstrations collect_orca_demonstrations(const config::TrainConfig& cfg, int m
   }
   return d;
 }
+
+SplitMix64 bc_shuffle_stream(std::uint64_t seed) { return make_stream(seed, {kBcStream, kShuffleKey}); }
 
 std::pair<double, double> bc_scores(snn::ActorNet<float>& actor, snn::ValueNet<float>& critic, const Demonstrations& d) {
   const std::size_t n = d.labels.size();

@@ -29,11 +29,18 @@ struct Demonstrations {
   std::int64_t episodes = 0;
 };
 
+// Which demonstrations a stream draws: a split of one run seed never shares episodes with another.
+enum class DemoSplit : std::uint64_t { kTrain = 1, kHeldOut = 2 };
+
 // At least `samples` decisions of learning agents in training scenarios of up to `max_agents` agents, every agent
-// driven by ORCA; episodes are drawn from make_stream(seed, {episode}). Only finished episodes are kept, so every
-// return is complete.
+// driven by ORCA; episode e is drawn from make_stream(seed, {kBcStream, split, e}). Only finished episodes are kept,
+// so every return is complete.
 Demonstrations collect_orca_demonstrations(const config::TrainConfig& cfg, int max_agents, std::int64_t samples,
-                                           std::uint64_t seed);
+                                           std::uint64_t seed, DemoSplit split);
+
+// The minibatch shuffle of behaviour_clone for run seed `seed`: apart from the demonstrations' and the training
+// run's streams.
+SplitMix64 bc_shuffle_stream(std::uint64_t seed);
 
 struct BcOptions {
   int epochs = 5;

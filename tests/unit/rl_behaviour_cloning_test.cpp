@@ -31,9 +31,11 @@ TEST_CASE("nearest_action maps each table action to itself and clips what the ta
 
 TEST_CASE("ORCA demonstrations are reproducible, labelled in range, with complete returns", "[rl][bc]") {
   const auto cfg = casrl::config::preset("cpu");
-  const rl::Demonstrations a = rl::collect_orca_demonstrations(cfg, 4, 3000, 7);
-  const rl::Demonstrations b = rl::collect_orca_demonstrations(cfg, 4, 3000, 7);
-  const rl::Demonstrations c = rl::collect_orca_demonstrations(cfg, 4, 3000, 8);
+  const rl::Demonstrations a = rl::collect_orca_demonstrations(cfg, 4, 3000, 7, rl::DemoSplit::kTrain);
+  const rl::Demonstrations b = rl::collect_orca_demonstrations(cfg, 4, 3000, 7, rl::DemoSplit::kTrain);
+  const rl::Demonstrations c = rl::collect_orca_demonstrations(cfg, 4, 3000, 8, rl::DemoSplit::kTrain);
+  // The held-out split of the same seed: other episodes.
+  const rl::Demonstrations h = rl::collect_orca_demonstrations(cfg, 4, 3000, 7, rl::DemoSplit::kHeldOut);
   REQUIRE(a.labels.size() >= 3000);
   REQUIRE(a.inputs.B == static_cast<int>(a.labels.size()));
   REQUIRE(a.returns.size() == a.labels.size());
@@ -44,6 +46,7 @@ TEST_CASE("ORCA demonstrations are reproducible, labelled in range, with complet
   CHECK(a.inputs.other == b.inputs.other);
   CHECK(a.returns == b.returns);
   CHECK(a.inputs.host != c.inputs.host);
+  CHECK(a.inputs.host != h.inputs.host);
   std::vector<int> seen(sim::kNumActions, 0);
   for (std::size_t i = 0; i < a.labels.size(); ++i) {
     REQUIRE(a.labels[i] >= 0);
@@ -55,15 +58,15 @@ TEST_CASE("ORCA demonstrations are reproducible, labelled in range, with complet
   int kinds = 0;
   for (int s : seen) kinds += s > 0 ? 1 : 0;
   CHECK(kinds >= 4);
-  CHECK_THROWS_AS(rl::collect_orca_demonstrations(cfg, 4, 0, 7), casrl::UsageError);
-  CHECK_THROWS_AS(rl::collect_orca_demonstrations(cfg, 1, 10, 7), casrl::UsageError);
+  CHECK_THROWS_AS(rl::collect_orca_demonstrations(cfg, 4, 0, 7, rl::DemoSplit::kTrain), casrl::UsageError);
+  CHECK_THROWS_AS(rl::collect_orca_demonstrations(cfg, 1, 10, 7, rl::DemoSplit::kTrain), casrl::UsageError);
 }
 
 TEST_CASE("behaviour cloning raises held-out agreement with ORCA and lowers the critic's error", "[rl][bc]") {
   auto cfg = casrl::config::preset("cpu");
   cfg.set_seed(3);
-  const rl::Demonstrations train = rl::collect_orca_demonstrations(cfg, 3, 12000, 11);
-  const rl::Demonstrations held = rl::collect_orca_demonstrations(cfg, 3, 1500, 12);
+  const rl::Demonstrations train = rl::collect_orca_demonstrations(cfg, 3, 12000, 11, rl::DemoSplit::kTrain);
+  const rl::Demonstrations held = rl::collect_orca_demonstrations(cfg, 3, 1500, 11, rl::DemoSplit::kHeldOut);
   // The share of the most common label: what a policy that ignores its input can reach.
   std::vector<int> count(sim::kNumActions, 0);
   for (int l : held.labels) ++count[static_cast<std::size_t>(l)];
@@ -75,7 +78,7 @@ TEST_CASE("behaviour cloning raises held-out agreement with ORCA and lowers the 
   opt.epochs = 8;
   opt.minibatch = 256;
   opt.lr = 1e-3;
-  casrl::SplitMix64 rng(5);
+  casrl::SplitMix64 rng = rl::bc_shuffle_stream(11);
   int reported = 0;
   const auto epochs = rl::behaviour_clone(s.core->actor(), s.core->critic(), train, held, opt, rng,
                                           [&](const rl::BcEpochStats&) { ++reported; });

@@ -24,9 +24,6 @@ namespace casrl::cli {
 
 namespace {
 
-// Held-out demonstrations come from their own episode stream.
-constexpr std::uint64_t kHeldOutStream = 0x68656c64;  // "held"
-
 struct BcArgs {
   transport::ProcessOptions common;  // --preset/--config/--set
   std::string out;
@@ -45,9 +42,11 @@ void run_bc(const BcArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   std::atomic<bool>& stop = install_stop_handlers();
   spdlog::info("collecting {} ORCA decisions in training scenarios of up to {} agents", a.samples, max_agents);
-  const rl::Demonstrations train = rl::collect_orca_demonstrations(cfg, max_agents, a.samples, cfg.seed());
+  const rl::Demonstrations train = rl::collect_orca_demonstrations(cfg, max_agents, a.samples, cfg.seed(),
+                                                                     rl::DemoSplit::kTrain);
   const auto held_n = std::max<std::int64_t>(1, static_cast<std::int64_t>(static_cast<double>(a.samples) * a.held_out));
-  const rl::Demonstrations held = rl::collect_orca_demonstrations(cfg, max_agents, held_n, cfg.seed() ^ kHeldOutStream);
+  const rl::Demonstrations held = rl::collect_orca_demonstrations(cfg, max_agents, held_n, cfg.seed(),
+                                                                    rl::DemoSplit::kHeldOut);
   spdlog::info("{} training decisions from {} episodes, {} held out", train.labels.size(), train.episodes,
                held.labels.size());
   rl::LearnerSession s = rl::LearnerSession::fresh(cfg);
@@ -57,7 +56,7 @@ void run_bc(const BcArgs& a) {
   opt.stop = &stop;
   Progress progress("bc", static_cast<std::int64_t>(train.labels.size()) * opt.epochs, "samples");
   opt.progress = &progress;
-  SplitMix64 rng = make_stream(cfg.seed(), {kHeldOutStream, 1});
+  SplitMix64 rng = rl::bc_shuffle_stream(cfg.seed());
   const auto epochs = rl::behaviour_clone(s.core->actor(), s.core->critic(), train, held, opt, rng,
                                           [](const rl::BcEpochStats& e) {
                                             spdlog::info("epoch {}: cross-entropy {:.4f}, value MSE {:.4f} | held out: "
