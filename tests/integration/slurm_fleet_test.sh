@@ -183,7 +183,8 @@ grep -q "learner restarts in this job: 1" "$WORK/status2.txt" || { cat "$WORK/st
 log "learner is back (pid $(learner_pids)); update $(updates)"
 
 # Requeue (what preemption does): the job is stopped (SIGTERM: the learner checkpoints), queued again and resumed
-# from the run folder. The requeued job is held for 120 s; StartTime=now releases it.
+# from the run folder. The requeued job is held for 120 s; StartTime=now releases it (in a later second than the
+# requeue: see below).
 u_requeue=$(updates)
 timeout 10 scontrol requeue "$JOB" || fail "scontrol requeue failed"
 log "requeued job $JOB at update $u_requeue"
@@ -192,6 +193,11 @@ ck_update=$(grep -o "checkpoint .*checkpoint.ckpt (update [0-9]*" "$RUN/learner.
 [ "$ck_update" -ge 3 ] || fail "checkpoint at update $ck_update"
 pending() { [ "$(job_state)" = PENDING ]; }
 wait_for 30 "the requeued job pending" pending
+# slurmd revoked the first run's credential when it killed the job, and it rejects any credential of the same job
+# whose creation time, in whole seconds, is not later than that ("Job credential revoked": the job FAILS). The
+# revocation happened before the job became PENDING, so release it only once the clock has left that second.
+pending_s=$(date +%s)
+until [ "$(date +%s)" -gt "$pending_s" ]; do sleep 0.05; done
 timeout 10 scontrol update jobid="$JOB" StartTime=now || fail "scontrol update StartTime=now failed"
 resumed() {
   grep -q "resumed from $RUN/checkpoint.ckpt at update $ck_update" "$RUN/learner.log" &&
