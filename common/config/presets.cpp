@@ -1,4 +1,5 @@
-// The presets: paper (spec widths and constants), cpu (same method, reduced widths), tiny (CI smoke training).
+// The presets: paper (spec widths and constants), cpu (same method, reduced widths), cpu-wide (the committed model's
+// recipe: cpu at twice the widths), tiny (CI smoke training).
 #include "config/config.h"
 
 #include "config/config_internal.h"
@@ -114,13 +115,25 @@ TrainConfig cpu_preset() {
   set_actor(c, 64, 4, 16, 64, 64, 16, 64, 3);
   set_critic(c, 64, 4, 16, 64, 64, 32);
   // The run behind models/casrl-cpu-stage1.ckpt (docs/results.md): stage 1 (2-4 agents) for the first 5000 updates.
-  // models/casrl-cpu.ckpt continued it into stage 2 with --set ppo.lr=0:3e-4,3000:1e-4,7380:2e-5 from update 7380.
+  // models/casrl-cpu-64wide.ckpt continued it into stage 2 with --set ppo.lr=0:3e-4,3000:1e-4,7380:2e-5 from 7380.
   set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}});
   set_curriculum(c, {{0, 4}, {5000, 10}});
   c.set_updates(10000);
   c.set_checkpoint_every(50);
   c.set_eval_episodes(100);
   c.set_eval_every(100);
+  return c;
+}
+
+// The recipe of models/casrl-cpu.ckpt (arm W in docs/results.md): cpu at twice the widths, which learns the 10-agent
+// stage in a third of the updates the 64-wide network needs, at 1.4-3.3x the time per update.
+TrainConfig cpu_wide_preset() {
+  TrainConfig c = cpu_preset();
+  c.set_preset("cpu-wide");
+  set_actor(c, 128, 4, 32, 128, 128, 16, 128, 3);
+  set_critic(c, 128, 4, 32, 128, 128, 64);
+  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}, {7380, 2e-5}});
+  c.set_checkpoint_every(100);
   return c;
 }
 
@@ -148,11 +161,14 @@ TrainConfig tiny_preset() {
 
 }  // namespace
 
-std::vector<std::string> preset_names() { return {"paper", "cpu", "tiny"}; }
+std::vector<std::string> preset_names() { return {"paper", "cpu", "cpu-wide", "tiny"}; }
+
+std::string preset_choices() { return join(preset_names(), " | "); }
 
 TrainConfig preset(const std::string& name) {
   if (name == "paper") return paper_preset();
   if (name == "cpu") return cpu_preset();
+  if (name == "cpu-wide") return cpu_wide_preset();
   if (name == "tiny") return tiny_preset();
   throw UsageError("unknown preset '" + name + "' (available: " + join(preset_names()) + ")");
 }

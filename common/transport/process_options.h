@@ -41,8 +41,9 @@ struct ProcessOptions {
   void add(CLI::App& app, unsigned which) {
     std::vector<CLI::Option*> added;
     if ((which & kConfig) != 0U) {
-      added.push_back(app.add_option("--preset", preset, "Preset: paper | cpu | tiny (default cpu); every process of a "
-                                                         "fleet must use the same networks"));
+      added.push_back(app.add_option("--preset", preset, "Preset: " + config::preset_choices() +
+                                                         " (default cpu); every process of a fleet must use the "
+                                                         "same networks"));
       added.push_back(app.add_option("--config", config_file, "Protobuf text file applied on top of the preset"));
       added.push_back(app.add_option("--set", overrides,
                                      "Override a configuration key, e.g. --set ppo.epochs=4 (repeatable)"));

@@ -4,6 +4,8 @@
 
 #include <filesystem>
 
+#include "config/checkpoint.h"
+#include "config/config.h"
 #include "eval/harness.h"
 #include "rl/snn_policy.h"
 #include "rl/trainer.h"
@@ -20,8 +22,8 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     int n;
     int collisions, stuck, successes;
   };
-  // docs/results.md (stage 2, update 27200): N=2 1.4 = 0.0 + 1.4 (493 at goal); N=4 5.4 = 0.0 + 5.4 (473 at goal).
-  for (const Row r : {Row{2, 0, 7, 493}, Row{4, 0, 27, 473}}) {
+  // docs/results.md (arm W, update 8800): N=2 0.8 = 0.0 + 0.8 (496 at goal); N=4 4.2 = 1.0 + 3.2 (481 at goal).
+  for (const Row r : {Row{2, 0, 4, 496}, Row{4, 5, 16, 481}}) {
     const auto cases = casrl::sim::load_test_cases(
         casrl::sim::test_case_path(fs::path(CASRL_SHARED_DIR) / "data" / "testcases", r.n));
     ev::EvalOptions opt;
@@ -32,4 +34,21 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     CHECK(m.stuck == r.stuck);
     CHECK(m.successes == r.successes);
   }
+}
+
+TEST_CASE("models/casrl-cpu.ckpt has the networks of the cpu-wide preset, which retrains it", "[model][regression]") {
+  const auto ck = casrl::config::read_checkpoint(fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt");
+  const auto wide = casrl::config::preset("cpu-wide");
+  CHECK(ck.config().actor().SerializeAsString() == wide.actor().SerializeAsString());
+  CHECK(ck.config().critic().SerializeAsString() == wide.critic().SerializeAsString());
+  // The whole method too: only the run's length, threads, cadences and the preset's name may differ.
+  auto method = ck.config();
+  method.set_preset(wide.preset());
+  method.set_updates(wide.updates());
+  method.set_threads(wide.threads());
+  method.set_checkpoint_every(wide.checkpoint_every());
+  method.set_eval_episodes(wide.eval_episodes());
+  method.set_eval_every(wide.eval_every());
+  CHECK(casrl::config::method_difference(wide, method).empty());
+  CHECK(method.SerializeAsString() == wide.SerializeAsString());
 }

@@ -55,7 +55,7 @@ TEST_CASE("train --select-on keeps the best validation checkpoint and eval repro
   const std::size_t at = model.output.find("update ");
   REQUIRE(at != std::string::npos);
   const long start = std::stol(model.output.substr(model.output.find_first_not_of(' ', at + 7)));
-  const std::string common = "--preset cpu --run-dir " + run_dir.path.string() + " --set eval_episodes=0 ";
+  const std::string common = "--preset cpu-wide --run-dir " + run_dir.path.string() + " --set eval_episodes=0 ";
   const Result t = run("train " + common + "--init-from " + kModel.string() + " --updates " +
                        std::to_string(start + 3) + " --select-on " + val.path.string() + " --select-every 1");
   INFO(t.output);

@@ -32,7 +32,31 @@ TEST_CASE("config: every preset validates", "[config]") {
     CHECK(c.preset() == name);
     CHECK_NOTHROW(cfg::validate(c));
   }
-  CHECK_THAT(usage_message([] { cfg::preset("gpu"); }), Contains("gpu") && Contains("paper, cpu, tiny"));
+  CHECK_THAT(usage_message([] { cfg::preset("gpu"); }), Contains("gpu") && Contains("paper, cpu, cpu-wide, tiny"));
+  CHECK(cfg::preset_choices() == "paper | cpu | cpu-wide | tiny");
+}
+
+TEST_CASE("config: cpu-wide is the cpu recipe at twice the widths, its learning rate dropped at 7380", "[config]") {
+  const auto cpu = cfg::preset("cpu");
+  const auto wide = cfg::preset("cpu-wide");
+  const auto &a = wide.actor(), &ca = cpu.actor();
+  CHECK((a.emb() == 2 * ca.emb() && a.head_dim() == 2 * ca.head_dim() && a.mlp_hidden() == 2 * ca.mlp_hidden() &&
+         a.atf() == 2 * ca.atf() && a.fc2() == 2 * ca.fc2()));
+  CHECK((a.heads() == ca.heads() && a.host_hidden() == ca.host_hidden() && a.time_steps() == ca.time_steps()));
+  const auto &c = wide.critic(), &cc = cpu.critic();
+  CHECK((c.emb() == 2 * cc.emb() && c.head_dim() == 2 * cc.head_dim() && c.mlp_hidden() == 2 * cc.mlp_hidden() &&
+         c.fc1() == 2 * cc.fc1() && c.fc2() == 2 * cc.fc2() && c.heads() == cc.heads()));
+  const auto& lr = wide.ppo().lr();
+  REQUIRE(lr.size() == 3);
+  CHECK((lr[2].from_update() == 7380 && lr[2].value() == 2e-5));
+  // Everything else (reward, scenario mix, curriculum, PPO) is cpu's.
+  auto same = wide;
+  same.set_preset("cpu");
+  *same.mutable_actor() = cpu.actor();
+  *same.mutable_critic() = cpu.critic();
+  *same.mutable_ppo()->mutable_lr() = cpu.ppo().lr();
+  same.set_checkpoint_every(cpu.checkpoint_every());
+  CHECK(same.SerializeAsString() == cpu.SerializeAsString());
 }
 
 TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {

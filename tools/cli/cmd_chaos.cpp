@@ -26,6 +26,7 @@
 
 #include "commands.h"
 #include "config/checkpoint.h"
+#include "config/config.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/signals.h"
@@ -472,7 +473,7 @@ void add_chaos_command(CLI::App& app) {
   sub->add_option("--minutes", args->minutes, "Length of the fault schedule")->capture_default_str();
   sub->add_option("--workers", args->workers, "Rollout workers")->capture_default_str();
   sub->add_option("--seed", args->seed, "Seed of the fault schedule")->capture_default_str();
-  sub->add_option("--preset", args->preset, "paper | cpu | tiny")->capture_default_str();
+  sub->add_option("--preset", args->preset, casrl::config::preset_choices())->capture_default_str();
   sub->add_option("--run-dir", args->run_dir, "Run folder (default: a temporary one, removed when all holds)");
   sub->add_option("--domain", args->domain, "DDS domain (default $CASRL_DOMAIN, else 0)");
   sub->add_option("--fault-every", args->fault_every_s, "Mean seconds between faults")->capture_default_str();
