@@ -114,7 +114,7 @@ void add_bench_command(CLI::App& app) {
   auto robots = std::make_shared<std::string>("1,4,32,128");
   auto window_us = std::make_shared<double>(200);
   auto serve_ckpt = std::make_shared<std::string>("models/casrl-cpu.ckpt");
-  sub->add_option("--checkpoint", *serve_ckpt, "serve: checkpoint of the cpu preset (else untrained weights)")
+  sub->add_option("--checkpoint", *serve_ckpt, "serve: checkpoint to serve with --preset cpu, the default (other presets: untrained weights of their widths)")
       ->capture_default_str();
   sub->add_option("--robots", *robots, "serve: robot counts")->capture_default_str();
   sub->add_option("--batch-window-us", *window_us, "serve: the server's batch window")->capture_default_str();

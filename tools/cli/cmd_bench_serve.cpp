@@ -161,7 +161,8 @@ void run_serve_bench(const std::string& preset, const std::string& checkpoint, c
   const fs::path dir = fs::temp_directory_path() / ("casrl-bench-serve-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   fs::path ckpt = checkpoint;
-  if (preset != "cpu" || ckpt.empty() || !fs::exists(ckpt)) {
+  const bool trained = preset == "cpu" && !ckpt.empty() && fs::exists(ckpt);
+  if (!trained) {
     // Untrained weights of the preset: the forward pass costs the same.
     const config::TrainConfig cfg = config::compose(preset, "", {});
     rl::LearnerCore core(cfg);
@@ -173,9 +174,9 @@ void run_serve_bench(const std::string& preset, const std::string& checkpoint, c
   ServedEndpoint plain(ckpt, domain, window_us, quiet_us, "", dir / "server.log");
   std::unique_ptr<ServedEndpoint> secured;
   if (!secure.empty()) secured = std::make_unique<ServedEndpoint>(ckpt, domain + 1, window_us, quiet_us, secure, dir / "server-secure.log");
-  fmt::print("policy server over DDS (UDPv4 loopback, one host) vs in-process casrl::policy; preset {} ({}, {}), "
+  fmt::print("policy server over DDS (UDPv4 loopback, one host) vs in-process casrl::policy; {} ({}), "
              "batch window {:.0f} us (closed after {:.0f} us without requests); {} s per run, median of {} alternating runs{}\n",
-             preset, local.encoder(), ckpt.filename().string(), window_us, quiet_us, seconds, reps,
+             trained ? "checkpoint " + ckpt.string() : "untrained weights of preset " + preset, local.encoder(), window_us, quiet_us, seconds, reps,
              secured ? "; secured = DDS-Security (AES-GCM, the fleet's governance), robot-0 -> policy-server" : "");
   fmt::print("{:>6} {:>10} {:>10} {:>14} {:>7} | {:>16} {:>16}", "robots", "p50 us", "p99 us", "decisions/s",
              "batch", "in-proc batch us", "in-proc single us");
