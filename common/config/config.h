@@ -12,11 +12,12 @@
 
 namespace casrl::config {
 
-// "paper" (spec §6.5 widths, §7.1 PPO), "cpu" (same method, reduced widths), "cpu-wide" (cpu at twice the widths:
-// the committed model's recipe), "tiny" (CI smoke training). Throws UsageError listing the presets for an unknown name.
+// "paper" (spec §6.5 widths, §7.1 PPO), "cpu" (same method, reduced widths), "cpu-wide" (cpu at twice the widths),
+// "cpu-wide-tune" (the last stage of the committed model: a cpu-wide checkpoint continued at a low lr), "tiny" (CI
+// smoke training). Throws UsageError listing the presets for an unknown name.
 TrainConfig preset(const std::string& name);
 std::vector<std::string> preset_names();
-// The names for a help text: "paper | cpu | cpu-wide | tiny".
+// The names for a help text: "paper | cpu | cpu-wide | cpu-wide-tune | tiny".
 std::string preset_choices();
 
 // preset, then the text file (if any), then each "key=value" override; validated.

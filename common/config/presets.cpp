@@ -1,5 +1,5 @@
-// The presets: paper (spec widths and constants), cpu (same method, reduced widths), cpu-wide (the committed model's
-// recipe: cpu at twice the widths), tiny (CI smoke training).
+// The presets: paper (spec widths and constants), cpu (same method, reduced widths), cpu-wide (cpu at twice the
+// widths), cpu-wide-tune (cpu-wide's last stage, which made the committed model), tiny (CI smoke training).
 #include "config/config.h"
 
 #include "config/config_internal.h"
@@ -12,13 +12,15 @@ using detail::join;
 
 namespace {
 
+void add_step(pb::RepeatedPtrField<ScheduleStep>* s, std::int64_t from, double value) {
+  auto* e = s->Add();
+  e->set_from_update(from);
+  e->set_value(value);
+}
+
 void set_schedule(pb::RepeatedPtrField<ScheduleStep>* s, std::initializer_list<std::pair<std::int64_t, double>> steps) {
   s->Clear();
-  for (const auto& [from, value] : steps) {
-    auto* e = s->Add();
-    e->set_from_update(from);
-    e->set_value(value);
-  }
+  for (const auto& [from, value] : steps) add_step(s, from, value);
 }
 
 void set_curriculum(TrainConfig& c, std::initializer_list<std::pair<std::int64_t, int>> stages) {
@@ -125,15 +127,27 @@ TrainConfig cpu_preset() {
   return c;
 }
 
-// The recipe of models/casrl-cpu.ckpt (arm W in docs/results.md): cpu at twice the widths, which learns the 10-agent
-// stage in a third of the updates the 64-wide network needs, at 1.4-3.3x the time per update.
+// Arm W in docs/results.md: cpu at twice the widths, which learns the 10-agent stage in a third of the updates the
+// 64-wide network needs, at 1.4-3.3x the time per update. Its lr drops once more, to 2e-5, from 7380.
 TrainConfig cpu_wide_preset() {
   TrainConfig c = cpu_preset();
   c.set_preset("cpu-wide");
   set_actor(c, 128, 4, 32, 128, 128, 16, 128, 3);
   set_critic(c, 128, 4, 32, 128, 128, 64);
-  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}, {7380, 2e-5}});
+  add_step(c.mutable_ppo()->mutable_lr(), 7380, 2e-5);
   c.set_checkpoint_every(100);
+  return c;
+}
+
+// The last stage of models/casrl-cpu.ckpt (arm WZ): a cpu-wide checkpoint continued (--init-from) at a fifth of its
+// final lr, with N drawn uniformly per agent-step rather than per scenario. At lr 2e-5 validation scores swing by
+// about +-10 between snapshots; here they stay near the start, and the exponent-1 draw helps at every N
+// (docs/results.md, sessions 14 and 20).
+TrainConfig cpu_wide_tune_preset() {
+  TrainConfig c = cpu_wide_preset();
+  c.set_preset("cpu-wide-tune");
+  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 4e-6}});
+  c.mutable_scenario()->set_agent_count_exponent(1.0);
   return c;
 }
 
@@ -161,7 +175,7 @@ TrainConfig tiny_preset() {
 
 }  // namespace
 
-std::vector<std::string> preset_names() { return {"paper", "cpu", "cpu-wide", "tiny"}; }
+std::vector<std::string> preset_names() { return {"paper", "cpu", "cpu-wide", "cpu-wide-tune", "tiny"}; }
 
 std::string preset_choices() { return join(preset_names(), " | "); }
 
@@ -169,6 +183,7 @@ TrainConfig preset(const std::string& name) {
   if (name == "paper") return paper_preset();
   if (name == "cpu") return cpu_preset();
   if (name == "cpu-wide") return cpu_wide_preset();
+  if (name == "cpu-wide-tune") return cpu_wide_tune_preset();
   if (name == "tiny") return tiny_preset();
   throw UsageError("unknown preset '" + name + "' (available: " + join(preset_names()) + ")");
 }

@@ -22,8 +22,8 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     int n;
     int collisions, stuck, successes;
   };
-  // docs/results.md (arm W, update 8800): N=2 0.8 = 0.0 + 0.8 (496 at goal); N=4 4.2 = 1.0 + 3.2 (481 at goal).
-  for (const Row r : {Row{2, 0, 4, 496}, Row{4, 5, 16, 481}}) {
+  // docs/results.md (arm WZ, update 8900): N=2 1.6 = 0.0 + 1.6 (492 at goal); N=4 4.4 = 0.2 + 4.2 (478 at goal).
+  for (const Row r : {Row{2, 0, 8, 492}, Row{4, 1, 21, 478}}) {
     const auto cases = casrl::sim::load_test_cases(
         casrl::sim::test_case_path(fs::path(CASRL_SHARED_DIR) / "data" / "testcases", r.n));
     ev::EvalOptions opt;
@@ -36,9 +36,11 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
   }
 }
 
-TEST_CASE("models/casrl-cpu.ckpt has the networks of the cpu-wide preset, which retrains it", "[model][regression]") {
+TEST_CASE("models/casrl-cpu.ckpt has the networks of cpu-wide and the method of its last stage, cpu-wide-tune",
+          "[model][regression]") {
   const auto ck = casrl::config::read_checkpoint(fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt");
-  const auto wide = casrl::config::preset("cpu-wide");
+  // cpu-wide to update 8800, then cpu-wide-tune (--init-from): a checkpoint stores the method of its last stage.
+  const auto wide = casrl::config::preset("cpu-wide-tune");
   CHECK(ck.config().actor().SerializeAsString() == wide.actor().SerializeAsString());
   CHECK(ck.config().critic().SerializeAsString() == wide.critic().SerializeAsString());
   // The whole method too: only the run's length, threads, cadences and the preset's name may differ.

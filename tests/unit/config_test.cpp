@@ -32,8 +32,9 @@ TEST_CASE("config: every preset validates", "[config]") {
     CHECK(c.preset() == name);
     CHECK_NOTHROW(cfg::validate(c));
   }
-  CHECK_THAT(usage_message([] { cfg::preset("gpu"); }), Contains("gpu") && Contains("paper, cpu, cpu-wide, tiny"));
-  CHECK(cfg::preset_choices() == "paper | cpu | cpu-wide | tiny");
+  CHECK_THAT(usage_message([] { cfg::preset("gpu"); }),
+             Contains("gpu") && Contains("paper, cpu, cpu-wide, cpu-wide-tune, tiny"));
+  CHECK(cfg::preset_choices() == "paper | cpu | cpu-wide | cpu-wide-tune | tiny");
 }
 
 TEST_CASE("config: cpu-wide is the cpu recipe at twice the widths, its learning rate dropped at 7380", "[config]") {
@@ -57,6 +58,20 @@ TEST_CASE("config: cpu-wide is the cpu recipe at twice the widths, its learning 
   *same.mutable_ppo()->mutable_lr() = cpu.ppo().lr();
   same.set_checkpoint_every(cpu.checkpoint_every());
   CHECK(same.SerializeAsString() == cpu.SerializeAsString());
+}
+
+TEST_CASE("config: cpu-wide-tune is cpu-wide at lr 4e-6 throughout, with N drawn per agent-step", "[config]") {
+  const auto wide = cfg::preset("cpu-wide");
+  const auto tune = cfg::preset("cpu-wide-tune");
+  REQUIRE(tune.ppo().lr().size() == 1);
+  CHECK((tune.ppo().lr(0).from_update() == 0 && tune.ppo().lr(0).value() == 4e-6));
+  CHECK(tune.scenario().agent_count_exponent() == 1.0);
+  CHECK(wide.scenario().agent_count_exponent() == 0.0);
+  auto same = tune;
+  same.set_preset("cpu-wide");
+  *same.mutable_ppo()->mutable_lr() = wide.ppo().lr();
+  same.mutable_scenario()->set_agent_count_exponent(wide.scenario().agent_count_exponent());
+  CHECK(same.SerializeAsString() == wide.SerializeAsString());
 }
 
 TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {
