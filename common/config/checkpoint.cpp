@@ -290,6 +290,11 @@ std::string describe(const Checkpoint& ckp) {
   const auto& k = c.critic();
   o << "schema version   " << ckp.schema_version() << "\n";
   o << "preset           " << (c.preset().empty() ? "-" : c.preset()) << "\n";
+  // The label is the --preset of the command line; overrides may have turned it into another preset's method.
+  const std::string same = preset_with_method(c);
+  o << "method           "
+    << (same.empty() ? "no preset's (overrides: see the configuration)" : "exactly preset " + same + "'s (seed aside)")
+    << "\n";
   o << "actor            " << a.encoder() << "  E" << a.emb() << " H" << a.heads() << " Dh" << a.head_dim() << " M"
     << a.mlp_hidden() << " A" << a.atf() << " O" << a.host_hidden() << " F" << a.fc2() << " T" << a.time_steps()
     << (a.freeze_spike_mlp() ? "  (SpikeMLP frozen)" : "") << "\n";

@@ -64,6 +64,9 @@ std::uint64_t config_hash(const TrainConfig& cfg);
 // The differences of two configurations in what config_hash covers, one "modified: ppo.lr[3].value: 2e-05 -> 1e-05"
 // entry per field, joined by "; " (empty: the same method).
 std::string method_difference(const TrainConfig& a, const TrainConfig& b);
+// The preset whose method (what config_hash covers, the seed aside) is exactly cfg's, or "" if none is: a run
+// started as "--preset cpu --set <cpu-wide's widths and lr>" is labelled "cpu" but has cpu-wide's method.
+std::string preset_with_method(const TrainConfig& cfg);
 std::string hash_string(std::uint64_t hash);  // 16 hex digits
 
 }  // namespace casrl::config

@@ -47,6 +47,16 @@ std::string method_difference(const TrainConfig& a, const TrainConfig& b) {
   return out;
 }
 
+std::string preset_with_method(const TrainConfig& cfg) {
+  for (const auto& name : preset_names()) {
+    const TrainConfig p = preset(name);
+    TrainConfig c = cfg;
+    c.set_seed(p.seed());  // another seed is the same recipe
+    if (method_difference(p, c).empty()) return name;
+  }
+  return {};
+}
+
 std::uint64_t config_hash(const TrainConfig& cfg) {
   const TrainConfig c = method_of(cfg);
   std::string bytes;

@@ -132,6 +132,26 @@ TEST_CASE("checkpoint: checkpoint round trip: config, parameters bit-exact, Adam
                        Contains("update           40") && Contains("step 123") && Contains("scenario=") &&
                        Contains(cfg::hash_string(cfg::config_hash(ck.config()))) && Contains("2023-11-14"));
   CHECK_THAT(info, Contains(std::to_string(nets.actor->params().count())));
+  CHECK_THAT(info, Contains("method           exactly preset tiny's"));
+}
+
+TEST_CASE("checkpoint: info names the preset whose method a checkpoint has, whatever its label", "[checkpoint]") {
+  // A run started as --preset cpu with cpu-wide's widths and schedule is labelled cpu and has cpu-wide's method.
+  auto c = cfg::preset("cpu");
+  const auto wide = cfg::preset("cpu-wide");
+  *c.mutable_actor() = wide.actor();
+  *c.mutable_critic() = wide.critic();
+  *c.mutable_ppo()->mutable_lr() = wide.ppo().lr();
+  c.set_threads(1);
+  c.set_seed(9);
+  cfg::Checkpoint ck;
+  *ck.mutable_config() = c;
+  CHECK(cfg::preset_with_method(c) == "cpu-wide");
+  CHECK_THAT(cfg::describe(ck), Contains("preset           cpu\n") && Contains("exactly preset cpu-wide's"));
+  // One key more and it is no preset's.
+  ck.mutable_config()->mutable_ppo()->set_epochs(4);
+  CHECK(cfg::preset_with_method(ck.config()).empty());
+  CHECK_THAT(cfg::describe(ck), Contains("method           no preset's"));
 }
 
 TEST_CASE("checkpoint: damaged checkpoints are rejected with clear messages", "[checkpoint]") {
