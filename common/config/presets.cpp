@@ -4,6 +4,7 @@
 
 #include "config/config_internal.h"
 #include "core/error.h"
+#include "snn/config.h"
 
 namespace casrl::config {
 
@@ -32,30 +33,51 @@ void set_curriculum(TrainConfig& c, std::initializer_list<std::pair<std::int64_t
   }
 }
 
-void set_actor(TrainConfig& c, int emb, int heads, int head_dim, int mlp, int atf, int host, int fc2, int T) {
+// The network widths come from the network library's presets (snn::actor_preset, snn::critic_preset), so that
+// each width is written in one place.
+void set_actor(TrainConfig& c, const snn::ActorConfig& w) {
   auto* a = c.mutable_actor();
   a->set_encoder("spikegtr_atf");
-  a->set_emb(emb);
-  a->set_heads(heads);
-  a->set_head_dim(head_dim);
-  a->set_mlp_hidden(mlp);
-  a->set_atf(atf);
-  a->set_host_hidden(host);
-  a->set_fc2(fc2);
-  a->set_time_steps(T);
-  a->set_freeze_spike_mlp(false);
-  a->set_gate_bias(2.0);
+  a->set_emb(w.emb);
+  a->set_heads(w.heads);
+  a->set_head_dim(w.head_dim);
+  a->set_mlp_hidden(w.mlp_hidden);
+  a->set_atf(w.atf);
+  a->set_host_hidden(w.host_hidden);
+  a->set_fc2(w.fc2);
+  a->set_time_steps(w.T);
+  a->set_freeze_spike_mlp(w.freeze_spike_mlp);
+  a->set_gate_bias(w.gate_bias);
 }
 
-void set_critic(TrainConfig& c, int emb, int heads, int head_dim, int mlp, int fc1, int fc2) {
+void set_critic(TrainConfig& c, const snn::CriticConfig& w) {
   auto* k = c.mutable_critic();
   k->set_kind("gtr_mean");
-  k->set_emb(emb);
-  k->set_heads(heads);
-  k->set_head_dim(head_dim);
-  k->set_mlp_hidden(mlp);
-  k->set_fc1(fc1);
-  k->set_fc2(fc2);
+  k->set_emb(w.emb);
+  k->set_heads(w.heads);
+  k->set_head_dim(w.head_dim);
+  k->set_mlp_hidden(w.mlp_hidden);
+  k->set_fc1(w.fc1);
+  k->set_fc2(w.fc2);
+}
+
+// Every width but the head count and the host encoder's, doubled.
+snn::ActorConfig twice(snn::ActorConfig a) {
+  a.emb *= 2;
+  a.head_dim *= 2;
+  a.mlp_hidden *= 2;
+  a.atf *= 2;
+  a.fc2 *= 2;
+  return a;
+}
+
+snn::CriticConfig twice(snn::CriticConfig k) {
+  k.emb *= 2;
+  k.head_dim *= 2;
+  k.mlp_hidden *= 2;
+  k.fc1 *= 2;
+  k.fc2 *= 2;
+  return k;
 }
 
 // Spec §6.5 widths and the §7.1 / §5 / §1.9 constants of the reference training scripts.
@@ -63,8 +85,8 @@ TrainConfig paper_preset() {
   TrainConfig c;
   c.set_preset("paper");
   c.set_seed(1);
-  set_actor(c, 512, 8, 128, 512, 512, 32, 256, 3);
-  set_critic(c, 512, 8, 128, 512, 256, 128);
+  set_actor(c, snn::actor_preset("paper"));
+  set_critic(c, snn::critic_preset("paper"));
   auto* p = c.mutable_ppo();
   p->set_num_envs(16);
   p->set_t_train(32);
@@ -114,8 +136,8 @@ TrainConfig paper_preset() {
 TrainConfig cpu_preset() {
   TrainConfig c = paper_preset();
   c.set_preset("cpu");
-  set_actor(c, 64, 4, 16, 64, 64, 16, 64, 3);
-  set_critic(c, 64, 4, 16, 64, 64, 32);
+  set_actor(c, snn::actor_preset("cpu"));
+  set_critic(c, snn::critic_preset("cpu"));
   // The run behind models/casrl-cpu-stage1.ckpt (docs/results.md): stage 1 (2-4 agents) for the first 5000 updates.
   // models/casrl-cpu-64wide.ckpt continued it into stage 2 with --set ppo.lr=0:3e-4,3000:1e-4,7380:2e-5 from 7380.
   set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 3e-4}, {3000, 1e-4}});
@@ -132,8 +154,8 @@ TrainConfig cpu_preset() {
 TrainConfig cpu_wide_preset() {
   TrainConfig c = cpu_preset();
   c.set_preset("cpu-wide");
-  set_actor(c, 128, 4, 32, 128, 128, 16, 128, 3);
-  set_critic(c, 128, 4, 32, 128, 128, 64);
+  set_actor(c, twice(snn::actor_preset("cpu")));
+  set_critic(c, twice(snn::critic_preset("cpu")));
   add_step(c.mutable_ppo()->mutable_lr(), 7380, 2e-5);
   c.set_checkpoint_every(100);
   return c;
@@ -155,8 +177,16 @@ TrainConfig cpu_wide_tune_preset() {
 TrainConfig tiny_preset() {
   TrainConfig c = paper_preset();
   c.set_preset("tiny");
-  set_actor(c, 16, 2, 8, 16, 16, 8, 16, 3);
-  set_critic(c, 16, 2, 8, 16, 16, 8);
+  snn::ActorConfig a;
+  a.emb = a.mlp_hidden = a.atf = a.fc2 = 16;
+  a.heads = 2;
+  a.head_dim = a.host_hidden = 8;
+  set_actor(c, a);
+  snn::CriticConfig k;
+  k.emb = k.mlp_hidden = k.fc1 = 16;
+  k.heads = 2;
+  k.head_dim = k.fc2 = 8;
+  set_critic(c, k);
   auto* p = c.mutable_ppo();
   p->set_num_envs(8);
   p->set_t_train(16);

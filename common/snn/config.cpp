@@ -7,7 +7,8 @@ namespace casrl::snn {
 ActorConfig actor_preset(const std::string& name) {
   ActorConfig c;
   if (name == "paper") return c;
-  // The widths of the training preset "cpu" (common/config), the ones models/casrl-cpu-64wide.ckpt was trained with.
+  // The widths of the training preset "cpu" (common/config builds it from these), the ones
+  // models/casrl-cpu-64wide.ckpt was trained with; the preset "cpu-wide" doubles them.
   if (name == "cpu") {
     c.emb = 64;
     c.heads = 4;

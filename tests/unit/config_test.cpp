@@ -2,7 +2,9 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 
+#include "config/checkpoint.h"
 #include "config/config.h"
 #include "snn/config.h"
 #include "core/error.h"
@@ -390,24 +392,16 @@ TEST_CASE("config: method_difference names the changed keys of the method and no
   CHECK(diff.find('\n') == std::string::npos);  // one log line
 }
 
-TEST_CASE("config: the network library's cpu widths are the training preset's", "[config]") {
-  const auto t = cfg::preset("cpu");
-  const casrl::snn::ActorConfig a = cfg::actor_config(t);
-  const casrl::snn::ActorConfig b = casrl::snn::actor_preset("cpu");
-  CHECK(a.emb == b.emb);
-  CHECK(a.heads == b.heads);
-  CHECK(a.head_dim == b.head_dim);
-  CHECK(a.mlp_hidden == b.mlp_hidden);
-  CHECK(a.atf == b.atf);
-  CHECK(a.host_hidden == b.host_hidden);
-  CHECK(a.fc2 == b.fc2);
-  CHECK(a.T == b.T);
-  const casrl::snn::CriticConfig c = cfg::critic_config(t);
-  const casrl::snn::CriticConfig d = casrl::snn::critic_preset("cpu");
-  CHECK(c.emb == d.emb);
-  CHECK(c.heads == d.heads);
-  CHECK(c.head_dim == d.head_dim);
-  CHECK(c.mlp_hidden == d.mlp_hidden);
-  CHECK(c.fc1 == d.fc1);
-  CHECK(c.fc2 == d.fc2);
+TEST_CASE("config: the cpu presets build the networks the committed 64- and 128-wide models were trained with",
+          "[config]") {
+  // The presets take their widths from snn::actor_preset / critic_preset; the models pin what those must be.
+  const auto models = std::filesystem::path(CASRL_SOURCE_DIR) / "models";
+  for (const auto& [preset, file] : {std::pair{"cpu", "casrl-cpu-64wide.ckpt"}, {"cpu-wide", "casrl-cpu-wide-8800.ckpt"},
+                                     {"cpu-wide", "casrl-cpu.ckpt"}}) {
+    INFO(preset << " / " << file);
+    const auto ck = cfg::read_checkpoint(models / file);
+    const auto p = cfg::preset(preset);
+    CHECK(ck.config().actor().SerializeAsString() == p.actor().SerializeAsString());
+    CHECK(ck.config().critic().SerializeAsString() == p.critic().SerializeAsString());
+  }
 }
