@@ -2,6 +2,8 @@
 // widths), cpu-wide-tune (cpu-wide's last stage, which made the committed model), tiny (CI smoke training).
 #include "config/config.h"
 
+#include <type_traits>
+
 #include "config/config_internal.h"
 #include "core/error.h"
 #include "snn/config.h"
@@ -61,23 +63,19 @@ void set_critic(TrainConfig& c, const snn::CriticConfig& w) {
   k->set_fc2(w.fc2);
 }
 
-// Every width but the head count and the host encoder's, doubled.
-snn::ActorConfig twice(snn::ActorConfig a) {
-  a.emb *= 2;
-  a.head_dim *= 2;
-  a.mlp_hidden *= 2;
-  a.atf *= 2;
-  a.fc2 *= 2;
-  return a;
-}
-
-snn::CriticConfig twice(snn::CriticConfig k) {
-  k.emb *= 2;
-  k.head_dim *= 2;
-  k.mlp_hidden *= 2;
-  k.fc1 *= 2;
-  k.fc2 *= 2;
-  return k;
+// Every width but the head count (and the actor's host encoder), doubled.
+template <class Widths>
+Widths twice(Widths w) {
+  w.emb *= 2;
+  w.head_dim *= 2;
+  w.mlp_hidden *= 2;
+  w.fc2 *= 2;
+  if constexpr (std::is_same_v<Widths, snn::ActorConfig>) {
+    w.atf *= 2;
+  } else {
+    w.fc1 *= 2;
+  }
+  return w;
 }
 
 // Spec §6.5 widths and the §7.1 / §5 / §1.9 constants of the reference training scripts.
