@@ -161,7 +161,7 @@ TrainConfig cpu_wide_preset() {
 
 // The last stage of models/casrl-cpu.ckpt (arm WZ): a cpu-wide checkpoint continued (--init-from) at a fifth of its
 // final lr, with N drawn uniformly per agent-step rather than per scenario. At lr 2e-5 validation scores swing by
-// about +-10 between snapshots; here they stay near the start, and the exponent-1 draw helps at every N
+// about +-10 between snapshots; here they stay within a few points of the start, drifting slowly up
 // (docs/results.md, sessions 14 and 20).
 TrainConfig cpu_wide_tune_preset() {
   TrainConfig c = cpu_wide_preset();
