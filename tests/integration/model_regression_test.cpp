@@ -40,17 +40,17 @@ TEST_CASE("models/casrl-cpu.ckpt has the networks of cpu-wide and the method of 
           "[model][regression]") {
   const auto ck = casrl::config::read_checkpoint(fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt");
   // cpu-wide to update 8800, then cpu-wide-tune (--init-from): a checkpoint stores the method of its last stage.
-  const auto wide = casrl::config::preset("cpu-wide-tune");
-  CHECK(ck.config().actor().SerializeAsString() == wide.actor().SerializeAsString());
-  CHECK(ck.config().critic().SerializeAsString() == wide.critic().SerializeAsString());
+  const auto tune = casrl::config::preset("cpu-wide-tune");
+  CHECK(ck.config().actor().SerializeAsString() == tune.actor().SerializeAsString());
+  CHECK(ck.config().critic().SerializeAsString() == tune.critic().SerializeAsString());
   // The whole method too: only the run's length, threads, cadences and the preset's name may differ.
   auto method = ck.config();
-  method.set_preset(wide.preset());
-  method.set_updates(wide.updates());
-  method.set_threads(wide.threads());
-  method.set_checkpoint_every(wide.checkpoint_every());
-  method.set_eval_episodes(wide.eval_episodes());
-  method.set_eval_every(wide.eval_every());
-  CHECK(casrl::config::method_difference(wide, method).empty());
-  CHECK(method.SerializeAsString() == wide.SerializeAsString());
+  method.set_preset(tune.preset());
+  method.set_updates(tune.updates());
+  method.set_threads(tune.threads());
+  method.set_checkpoint_every(tune.checkpoint_every());
+  method.set_eval_episodes(tune.eval_episodes());
+  method.set_eval_every(tune.eval_every());
+  CHECK(casrl::config::method_difference(tune, method).empty());
+  CHECK(method.SerializeAsString() == tune.SerializeAsString());
 }

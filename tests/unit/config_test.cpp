@@ -396,8 +396,9 @@ TEST_CASE("config: the cpu presets build the networks the committed 64- and 128-
           "[config]") {
   // The presets take their widths from snn::actor_preset / critic_preset; the models pin what those must be.
   const auto models = std::filesystem::path(CASRL_SOURCE_DIR) / "models";
-  for (const auto& [preset, file] : {std::pair{"cpu", "casrl-cpu-64wide.ckpt"}, {"cpu-wide", "casrl-cpu-wide-8800.ckpt"},
-                                     {"cpu-wide", "casrl-cpu.ckpt"}}) {
+  // (models/casrl-cpu.ckpt's whole method is pinned by model_regression_test.)
+  for (const auto& [preset, file] :
+       {std::pair{"cpu", "casrl-cpu-64wide.ckpt"}, std::pair{"cpu-wide", "casrl-cpu-wide-8800.ckpt"}}) {
     INFO(preset << " / " << file);
     const auto ck = cfg::read_checkpoint(models / file);
     const auto p = cfg::preset(preset);
