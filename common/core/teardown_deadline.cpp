@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 
 #include "core/error.h"
@@ -30,6 +31,15 @@ TeardownDeadline::~TeardownDeadline() {
   }
   cv_.notify_all();
   if (watcher_.joinable()) watcher_.join();
+}
+
+TeardownArm::~TeardownArm() {
+  if (std::uncaught_exceptions() > uncaught_) {
+    deadline_.arm(seconds_, kExitFailure);
+    return;
+  }
+  std::fflush(stdout);
+  deadline_.arm(seconds_, kExitOk);
 }
 
 }  // namespace casrl

@@ -6,6 +6,7 @@
 // happened and ends the process with kExitFailure (or the code given to arm(): a tool that has already reported
 // its result keeps that result's code). Disarmed (its thread joined) when destroyed itself.
 #include <condition_variable>
+#include <exception>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -32,6 +33,26 @@ class TeardownDeadline {
   std::condition_variable cv_;
   bool done_ = false;
   std::thread watcher_;
+};
+
+// A tool's way of arming its deadline: declared after the tool's last DDS entity (so destroyed before the entities
+// are), it arms the deadline on every way out of the scope. Left normally, the tool has printed its result, which
+// keeps its code (kExitOk, stdout flushed first: std::_Exit flushes nothing); left by an exception, kExitFailure.
+//   TeardownDeadline teardown("casrl monitor");
+//   transport::Participant participant(...);  ... readers, writers ...
+//   TeardownArm arm_teardown(teardown);
+class TeardownArm {
+ public:
+  explicit TeardownArm(TeardownDeadline& deadline, double seconds = TeardownDeadline::kDefault_s)
+      : deadline_(deadline), seconds_(seconds), uncaught_(std::uncaught_exceptions()) {}
+  ~TeardownArm();
+  TeardownArm(const TeardownArm&) = delete;
+  TeardownArm& operator=(const TeardownArm&) = delete;
+
+ private:
+  TeardownDeadline& deadline_;
+  double seconds_;
+  int uncaught_;
 };
 
 }  // namespace casrl

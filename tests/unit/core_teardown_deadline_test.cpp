@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <stdexcept>
 #include <thread>
 
 #include "core/error.h"
@@ -82,4 +83,50 @@ TEST_CASE("a deadline never armed does nothing", "[core]") {
     ::_exit(5);
   });
   CHECK(r.exit_code == 5);
+}
+
+TEST_CASE("a tool's scope left normally arms its deadline with the success code", "[core]") {
+  const ChildResult r = run_child([] {
+    {
+      casrl::TeardownDeadline d("tool");
+      struct BlockedEntity {  // destroyed after the arm, as a tool's DDS entity is
+        ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
+      } entity;
+      casrl::TeardownArm arm(d, 0.2);
+    }
+    ::_exit(8);  // not reached: the deadline fires while the entity is destroyed
+  });
+  CHECK(r.exit_code == casrl::kExitOk);
+  CHECK(r.took_s >= 0.2);
+  CHECK(r.took_s < 30);
+}
+
+TEST_CASE("a tool's scope left by an exception arms its deadline with the failure code", "[core]") {
+  const ChildResult r = run_child([] {
+    try {
+      casrl::TeardownDeadline d("tool");
+      struct BlockedEntity {
+        ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
+      } entity;
+      casrl::TeardownArm arm(d, 0.2);
+      throw std::runtime_error("the tool's work failed");
+    } catch (const std::runtime_error&) {
+      ::_exit(9);  // not reached: the deadline fires while the entity is destroyed
+    }
+  });
+  CHECK(r.exit_code == casrl::kExitFailure);
+  CHECK(r.took_s >= 0.2);
+  CHECK(r.took_s < 30);
+}
+
+TEST_CASE("a tool's teardown that finishes in time leaves the exit to the tool", "[core]") {
+  const ChildResult r = run_child([] {
+    {
+      casrl::TeardownDeadline d("tool");
+      casrl::TeardownArm arm(d, 0.2);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // past the deadline: nothing may fire now
+    ::_exit(6);
+  });
+  CHECK(r.exit_code == 6);
 }

@@ -31,6 +31,7 @@
 #include "core/fs.h"
 #include "core/signals.h"
 #include "core/subprocess.h"
+#include "core/teardown_deadline.h"
 #include "netns_hosts.h"
 #include "transport/dds.h"
 #include "transport/monitor.h"
@@ -148,8 +149,10 @@ void run_chaos(const ChaosArgs& a) {
                                          "checkpoint_every=2"};
   if (hosts) fleet_argv.insert(fleet_argv.end(), {"--worker-netns", hosts->worker_ns_pattern()});
   Subprocess fleet(fleet_argv, run / "fleet-stdout.log", spawn);
+  TeardownDeadline teardown("casrl chaos");
   transport::Participant participant({domain}, "casrl-chaos");
   transport::FleetObserver observer(participant, 3.0);
+  TeardownArm arm_teardown(teardown);
   const fs::path ckpt = run / "checkpoint.ckpt";
   const fs::path flog = run / "fleet.log";
   if (!transport::wait_until([&] { const auto s = observer.snapshot(); return s.learner && s.learner->update() >= 2; },

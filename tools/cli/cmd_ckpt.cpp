@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/signals.h"
+#include "core/teardown_deadline.h"
 #include "rl/checkpoint_catalogue.h"
 #include "transport/checkpoint_service.h"
 #include "transport/dds.h"
@@ -57,7 +58,9 @@ void add_ckpt_catalogue_commands(CLI::App& ckpt) {
     if (a->version < -1) throw UsageError("--version must be >= 0");
     const std::int64_t sel = a->best ? transport::kPullBest : a->version >= 0 ? a->version : transport::kPullLatest;
     a->secure.apply("ckpt-client");
+    TeardownDeadline teardown("casrl ckpt pull");
     transport::Participant participant({transport::resolve_domain(a->domain)}, "casrl-ckpt-pull");
+    TeardownArm arm_teardown(teardown);
     const transport::PulledCheckpoint got = transport::pull_checkpoint(participant, sel, a->timeout_s,
                                                                        &install_stop_handlers());
     write_file_atomic(a->out, got.bytes);

@@ -16,6 +16,7 @@
 #include "core/progress.h"
 #include "core/signals.h"
 #include "core/subprocess.h"
+#include "core/teardown_deadline.h"
 #include "transport/dds.h"
 #include "transport/monitor.h"
 #include "transport/process_options.h"
@@ -128,8 +129,10 @@ void run_fleet(const FleetArgs& a) {
   a.common.secure.apply("monitor");  // this launcher only observes
 
   std::atomic<bool>& stop = install_stop_handlers();
+  TeardownDeadline teardown("casrl fleet");
   transport::Participant participant({domain}, "casrl-fleet");
   transport::FleetObserver observer(participant);
+  TeardownArm arm_teardown(teardown);  // armed after the processes below are stopped, before the DDS entities go
 
   std::vector<std::string> largs = {learner_exe, "--run-dir", run_dir.string(), "--max-policy-lag",
                                     std::to_string(a.max_policy_lag), "--prefetch", std::to_string(a.prefetch)};

@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/signals.h"
+#include "core/teardown_deadline.h"
 #include "qos_profiles.h"
 #include "transport/dds.h"
 #include "transport/monitor.h"
@@ -280,8 +281,10 @@ void run_status(const StatusArgs& a) {
     ::setenv("CASRL_QOS_FILE", qos.c_str(), 1);
   }
   std::atomic<bool>& stop = install_stop_handlers();
+  TeardownDeadline teardown("casrl fleet status");
   transport::Participant participant({std::stoi(domain)}, "casrl-fleet-status");
   transport::FleetObserver observer(participant);
+  TeardownArm arm_teardown(teardown);
   fmt::print("fleet (DDS domain {}, discovery server {}):\n", domain, server);
   fmt::print("{}", transport::render_text(transport::settled_snapshot(observer, a.timeout_s, 3.0, &stop)));
 }

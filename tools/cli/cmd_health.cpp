@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "core/error.h"
 #include "core/signals.h"
+#include "core/teardown_deadline.h"
 #include "transport/dds.h"
 #include "transport/monitor.h"
 
@@ -38,9 +39,11 @@ void run_health(const HealthArgs& a) {
   const std::string host = a.host == "self" ? this_host() : a.host;
   const int domain = transport::resolve_domain(a.domain);
   std::atomic<bool>& stop = install_stop_handlers();
+  TeardownDeadline teardown("casrl health");
   transport::Participant participant({domain}, "casrl-health");
   // Anything older than max-age counts as silent; the observer only holds what arrived after it was created.
   transport::FleetObserver observer(participant, a.max_age_s);
+  TeardownArm arm_teardown(teardown);
   const auto t0 = std::chrono::steady_clock::now();
   auto matches = [&](const transport::WorkerView& w) {
     return (a.id < 0 || w.status.worker_id() == static_cast<std::uint32_t>(a.id)) &&

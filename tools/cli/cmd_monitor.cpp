@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "core/error.h"
 #include "core/signals.h"
+#include "core/teardown_deadline.h"
 #include "metrics/metrics_server.h"
 #include "transport/dds.h"
 #include "transport/codec.h"
@@ -38,8 +39,10 @@ void run_monitor(const MonitorArgs& a) {
   const int domain = a.common.resolved_domain();
   a.common.secure.apply("monitor");
   std::atomic<bool>& stop = install_stop_handlers();
+  TeardownDeadline teardown("casrl monitor");
   transport::Participant participant({domain}, "casrl-monitor");
   transport::FleetObserver observer(participant, a.lost_after_s);
+  TeardownArm arm_teardown(teardown);
 
   std::unique_ptr<metrics::MetricsServer> server;  // stopped and joined when this function ends
   if (a.prometheus_port > 0) {
@@ -134,9 +137,11 @@ void run_scenario_set(const ScenarioArgs& a) {
   const int domain = a.common.resolved_domain();
   a.common.secure.apply("scenario-cli");
   std::atomic<bool>& stop = install_stop_handlers();
+  TeardownDeadline teardown("casrl scenario");
   transport::Participant participant({domain}, "casrl-scenario");
   transport::FleetObserver observer(participant);
   transport::Writer<wire::ScenarioCommand> writer(participant, transport::Topic::kScenarioCommands);
+  TeardownArm arm_teardown(teardown);
   // The target must be known (heartbeat) and matched before the command is sent (commands are not kept).
   // --all: the learner's list of live workers is the fleet (heartbeats arrive one by one); without a learner,
   // the workers heard from in the first 2 s.

@@ -24,6 +24,7 @@
 #include "core/fs.h"
 #include "core/signals.h"
 #include "core/subprocess.h"
+#include "core/teardown_deadline.h"
 #include "eval/harness.h"
 #include "eval/svg.h"
 #include "policy/policy_wire.h"
@@ -188,10 +189,12 @@ int run_robot(const RobotsArgs& a, int domain) {
   std::vector<std::map<std::int64_t, Odometry>> odom(static_cast<std::size_t>(n));
   // This robot's DDS side: its participant, the act client, its command writer, every robot's odometry reader.
   struct Link {
+    TeardownDeadline teardown{"casrl robots (robot)"};  // first member: destroyed last
     transport::Participant p;
     transport::ServiceClient<ActRequest, ActReply> client;
     transport::NamedWriter<Twist> cmd;
     std::vector<std::unique_ptr<transport::NamedReader<Odometry>>> readers;
+    TeardownArm arm_teardown{teardown};  // last member: destroyed first
     Link(int domain, int id, int n, const std::function<void(int, Odometry&)>& on_odom)
         : p({domain}, fmt::format("casrl-robot-{}", id)), client(p, transport::Service::kAct), cmd(p, cmd_topic(id)) {
       for (int j = 0; j < n; ++j) {
@@ -341,8 +344,10 @@ void run_world(const RobotsArgs& a, int domain) {
     for (auto& p : procs) p->stop(1);
   };
   try {
+    TeardownDeadline teardown("casrl robots (world)");
     transport::Participant p({domain}, "casrl-robots-world");
     RemoteRobots robots(p, n, a.timeout_s, stop);
+    TeardownArm arm_teardown(teardown);
     if (!robots.wait_connected(a.connect_timeout_s)) {
       throw Error(fmt::format("the robot processes did not connect within {:.0f} s (see robots-*.log)",
                               a.connect_timeout_s));
