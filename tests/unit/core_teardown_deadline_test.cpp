@@ -85,36 +85,32 @@ TEST_CASE("a deadline never armed does nothing", "[core]") {
   CHECK(r.exit_code == 5);
 }
 
-TEST_CASE("a tool's scope left normally arms its deadline with the success code", "[core]") {
-  const ChildResult r = run_child([] {
-    {
-      casrl::TeardownDeadline d("tool");
-      struct BlockedEntity {  // destroyed after the arm, as a tool's DDS entity is
-        ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
-      } entity;
-      casrl::TeardownArm arm(d, 0.2);
-    }
-    ::_exit(8);  // not reached: the deadline fires while the entity is destroyed
-  });
-  CHECK(r.exit_code == casrl::kExitOk);
-  CHECK(r.took_s >= 0.2);
-  CHECK(r.took_s < 30);
+namespace {
+
+// A tool's scope as the tools write it: the deadline, an entity whose destruction blocks, the arm after it; left
+// normally or by an exception. Either way the deadline must end the process while the entity is destroyed.
+[[noreturn]] void tool_scope_with_blocked_entity(bool throws) {
+  struct BlockedEntity {
+    ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
+  };
+  try {
+    casrl::TeardownDeadline d("tool");
+    BlockedEntity entity;
+    casrl::TeardownArm arm(d, 0.2);
+    if (throws) throw std::runtime_error("the tool's work failed");
+  } catch (const std::runtime_error&) {
+    ::_exit(9);  // not reached
+  }
+  ::_exit(8);  // not reached
 }
 
-TEST_CASE("a tool's scope left by an exception arms its deadline with the failure code", "[core]") {
-  const ChildResult r = run_child([] {
-    try {
-      casrl::TeardownDeadline d("tool");
-      struct BlockedEntity {
-        ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
-      } entity;
-      casrl::TeardownArm arm(d, 0.2);
-      throw std::runtime_error("the tool's work failed");
-    } catch (const std::runtime_error&) {
-      ::_exit(9);  // not reached: the deadline fires while the entity is destroyed
-    }
-  });
-  CHECK(r.exit_code == casrl::kExitFailure);
+}  // namespace
+
+TEST_CASE("a tool's scope left normally or by an exception arms its deadline with the success or failure code",
+          "[core]") {
+  const bool throws = GENERATE(false, true);
+  const ChildResult r = run_child([throws] { tool_scope_with_blocked_entity(throws); });
+  CHECK(r.exit_code == (throws ? casrl::kExitFailure : casrl::kExitOk));
   CHECK(r.took_s >= 0.2);
   CHECK(r.took_s < 30);
 }
