@@ -26,7 +26,7 @@ inline int run_cli(CLI::App& app, int argc, char** argv, const std::function<int
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : kExitUsage;
   } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
+    if (!forget_reported(std::current_exception())) spdlog::error("{}", e.what());  // else logged where it happened
     return exit_code_for(e);
   }
 }

@@ -1,5 +1,6 @@
 #pragma once
 // casrl's one exception type: a message a user can act on (what failed, where, why).
+#include <exception>
 #include <stdexcept>
 #include <string>
 
@@ -35,5 +36,14 @@ class OutputError : public Error {
 
 // Maps an exception to its exit code (Error subclasses above, anything else kExitFailure).
 int exit_code_for(const std::exception& e);
+
+// An error logged where it happened, before run_cli (core/cli_main.h) catches it: a tool logs its error while its DDS
+// entities still exist (report_errors_now, core/teardown_deadline.h), since a teardown that hangs ends the process
+// before run_cli could log it. Remembered (one at a time) so that run_cli does not log it again and the teardown
+// deadline exits with its code.
+void remember_reported(const std::exception_ptr& e, int exit_code);
+bool is_reported(const std::exception_ptr& e);
+int reported_exit_code();                           // the remembered error's code; kExitFailure when there is none
+bool forget_reported(const std::exception_ptr& e);  // true when e was the remembered error (now forgotten)
 
 }  // namespace casrl

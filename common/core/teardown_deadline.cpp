@@ -35,11 +35,25 @@ TeardownDeadline::~TeardownDeadline() {
 
 TeardownArm::~TeardownArm() {
   if (std::uncaught_exceptions() > uncaught_) {
-    deadline_.arm(seconds_, kExitFailure);
+    deadline_.arm(seconds_, reported_exit_code());
     return;
   }
   std::fflush(stdout);
   deadline_.arm(seconds_, kExitOk);
+}
+
+void log_current_error() {
+  const std::exception_ptr current = std::current_exception();
+  if (current == nullptr || is_reported(current)) return;  // nested report_errors_now: logged once
+  try {
+    std::rethrow_exception(current);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    spdlog::default_logger()->flush();
+    remember_reported(current, exit_code_for(e));
+  } catch (...) {
+    // not a std::exception: run_cli cannot print it either
+  }
 }
 
 }  // namespace casrl

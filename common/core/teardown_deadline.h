@@ -10,6 +10,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "core/error.h"
 
@@ -37,10 +38,12 @@ class TeardownDeadline {
 
 // A tool's way of arming its deadline: declared after the tool's last DDS entity (so destroyed before the entities
 // are), it arms the deadline on every way out of the scope. Left normally, the tool has printed its result, which
-// keeps its code (kExitOk, stdout flushed first: std::_Exit flushes nothing); left by an exception, kExitFailure.
+// keeps its code (kExitOk, stdout flushed first: std::_Exit flushes nothing); left by an exception, the code of the
+// error report_errors_now logged, else kExitFailure.
 //   TeardownDeadline teardown("casrl monitor");
 //   transport::Participant participant(...);  ... readers, writers ...
 //   TeardownArm arm_teardown(teardown);
+//   return report_errors_now([&] { ... the tool's work ... });
 class TeardownArm {
  public:
   explicit TeardownArm(TeardownDeadline& deadline, double seconds = TeardownDeadline::kDefault_s)
@@ -54,5 +57,19 @@ class TeardownArm {
   double seconds_;
   int uncaught_;
 };
+
+// Runs a tool's work inside the scope of its DDS entities. An error it throws is logged now, while they still exist:
+// if their teardown then hangs, the deadline ends the process before run_cli could log it. The error is rethrown
+// unchanged (its type and exit code stay; run_cli does not log it twice, core/error.h).
+void log_current_error();
+template <class Work>
+decltype(auto) report_errors_now(Work&& work) {
+  try {
+    return std::forward<Work>(work)();
+  } catch (...) {
+    log_current_error();
+    throw;
+  }
+}
 
 }  // namespace casrl

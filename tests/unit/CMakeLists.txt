@@ -1,7 +1,7 @@
 casrl_add_test(core_rng_test SOURCES core_rng_test.cpp LIBS casrl::core)
 casrl_add_test(core_fs_test SOURCES core_fs_test.cpp LIBS casrl::core)
 casrl_add_test(core_signals_test SOURCES core_signals_test.cpp LIBS casrl::core)
-casrl_add_test(core_teardown_deadline_test SOURCES core_teardown_deadline_test.cpp LIBS casrl::core)
+casrl_add_test(core_teardown_deadline_test SOURCES core_teardown_deadline_test.cpp LIBS casrl::core CLI11::CLI11)
 casrl_add_test(core_isa_variant_test SOURCES core_isa_variant_test.cpp LIBS casrl::core)
 casrl_add_test(core_memory_test SOURCES core_memory_test.cpp LIBS casrl::core)
 casrl_add_test(orca_solver_test SOURCES orca_solver_test.cpp LIBS casrl::orca)

@@ -1,13 +1,21 @@
 // TeardownDeadline: a teardown that hangs ends the process with kExitFailure (or the code it was armed with) once
-// the deadline passes; one that finishes disarms it (the process goes on and exits as it chooses). Each case runs in a forked child.
+// the deadline passes; one that finishes disarms it (the process goes on and exits as it chooses). A tool's error is
+// logged before its entities go (report_errors_now), once. The deadline cases run in a forked child.
 #include <catch2/catch.hpp>
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
+#include "core/cli_main.h"
 #include "core/error.h"
 #include "core/teardown_deadline.h"
 
@@ -125,4 +133,66 @@ TEST_CASE("a tool's teardown that finishes in time leaves the exit to the tool",
     ::_exit(6);
   });
   CHECK(r.exit_code == 6);
+}
+
+namespace {
+
+std::size_t count_of(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("a tool's error is logged before its entities are destroyed, and a hung teardown exits with its code",
+          "[core]") {
+  const std::filesystem::path log = std::filesystem::temp_directory_path() /
+                                    ("casrl-teardown-report-" + std::to_string(::getpid()) + ".log");
+  std::filesystem::remove(log);
+  const ChildResult r = run_child([&log] {
+    spdlog::set_default_logger(spdlog::basic_logger_mt("child", log.string(), true));
+    struct BlockedEntity {
+      ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
+    };
+    try {
+      casrl::TeardownDeadline d("tool");
+      BlockedEntity entity;
+      casrl::TeardownArm arm(d, 0.2);
+      casrl::report_errors_now([] { throw casrl::InputError("checkpoint run/x.ckpt: bad checksum"); });
+    } catch (...) {
+      ::_exit(9);  // not reached: the entity never finishes going
+    }
+    ::_exit(8);
+  });
+  std::ifstream in(log);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::filesystem::remove(log);
+  CHECK(r.exit_code == casrl::kExitInput);
+  CHECK(count_of(text.str(), "checkpoint run/x.ckpt: bad checksum") == 1);
+  CHECK(count_of(text.str(), "shutdown did not finish") == 1);
+}
+
+TEST_CASE("the command line logs an error once, whether or not the tool has logged it already", "[core]") {
+  const bool reported_by_tool = GENERATE(false, true);
+  std::ostringstream out;
+  auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(
+      std::make_shared<spdlog::logger>("capture", std::make_shared<spdlog::sinks::ostream_sink_mt>(out)));
+  CLI::App app{"test"};
+  app.add_subcommand("tool", "")->callback([reported_by_tool] {
+    auto work = [] { throw casrl::InputError("malformed scenario file s.csv"); };
+    if (reported_by_tool) {
+      casrl::report_errors_now(work);
+    } else {
+      work();
+    }
+  });
+  const char* argv[] = {"casrl", "tool"};
+  const int code = casrl::run_cli(app, 2, const_cast<char**>(argv), [] { return 0; });
+  spdlog::set_default_logger(previous);
+  CHECK(code == casrl::kExitInput);
+  CHECK(count_of(out.str(), "malformed scenario file s.csv") == 1);
+  CHECK(casrl::reported_exit_code() == casrl::kExitFailure);  // forgotten once run_cli has it
 }

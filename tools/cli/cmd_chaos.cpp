@@ -153,319 +153,328 @@ void run_chaos(const ChaosArgs& a) {
   transport::Participant participant({domain}, "casrl-chaos");
   transport::FleetObserver observer(participant, 3.0);
   TeardownArm arm_teardown(teardown);
-  const fs::path ckpt = run / "checkpoint.ckpt";
-  const fs::path flog = run / "fleet.log";
-  if (!transport::wait_until([&] { const auto s = observer.snapshot(); return s.learner && s.learner->update() >= 2; },
-                             90, &stop)) {
-    throw Error("chaos: the fleet did not train within 90 s; see " + flog.string());
-  }
-  spdlog::info("chaos: fleet trains in {} (DDS domain {}{}); faults for {:.1f} min, seed {}", run.string(), domain,
-               hosts ? ", hosts in network namespaces" : "", a.minutes, a.seed);
+  report_errors_now([&] {
+    const fs::path ckpt = run / "checkpoint.ckpt";
+    const fs::path flog = run / "fleet.log";
+    auto trains = [&] {
+      const auto s = observer.snapshot();
+      return s.learner && s.learner->update() >= 2;
+    };
+    if (!transport::wait_until(trains, 90, &stop)) {
+      throw Error("chaos: the fleet did not train within 90 s; see " + flog.string());
+    }
+    spdlog::info("chaos: fleet trains in {} (DDS domain {}{}); faults for {:.1f} min, seed {}", run.string(), domain,
+                 hosts ? ", hosts in network namespaces" : "", a.minutes, a.seed);
 
-  std::mt19937_64 rng(a.seed);
-  std::vector<std::string> failures;
-  std::vector<std::int64_t> kill_checkpoints;  // checkpoint update read after each learner kill
-  int worker_kills = 0, worker_stops = 0, learner_kills = 0, link_cuts = 0;
-  std::int64_t updates_lost = 0, max_update = -1;
-  std::uint64_t session = 0, session_at_kill = 0;
-  std::int64_t floor = 0;  // the update the current learner session may not go below
-  std::int64_t session_update = -1;
-  std::map<int, Clock::time_point> stopped;  // SIGSTOPped pid -> when to SIGCONT
-  std::map<int, Clock::time_point> cut;      // worker whose link is down -> when to bring it up
-  std::map<int, int> cut_pid;                // worker whose link is down -> its pid at the cut
-  // Held sessions: the sessions of workers SIGSTOPped or cut off (pid, session at the fault) and, per learner
-  // session, its loss counters (they restart with each learner session).
-  struct HeldSession {
-    int worker = 0, pid = 0;
-    bool cut = false;            // a link cut (else a SIGSTOP)
-    double hold_s = 0;
-    bool declared_lost = false, reregistered = false, killed_later = false, learner_killed = false;
-    Clock::time_point until{};  // end of the hold
-  };
-  std::map<std::uint64_t, HeldSession> held_sessions;  // worker session at its SIGSTOP / cut
-  struct LostCounters {
-    std::uint64_t declared = 0, refused = 0, accepted_after = 0;
-  };
-  std::map<std::uint64_t, LostCounters> lost_by_learner;  // learner session -> newest counters
-  const auto t0 = Clock::now();
-  auto next_fault = t0 + std::chrono::milliseconds(static_cast<int>(1000 * a.fault_every_s));
-  auto elapsed_s = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
-  auto held = [&](int pid) {
-    if (stopped.count(pid) != 0) return true;
-    for (const auto& [w, p] : cut_pid) {
-      if (p == pid) return true;
-    }
-    return false;
-  };
-  // One look at the fleet: update counts, loss counters, re-registrations; ends holds that are due.
-  auto observe = [&]() -> transport::FleetSnapshot {
-    const auto s = observer.snapshot();
-    if (s.learner) {
-      const std::int64_t u = s.learner->update();
-      if (s.learner->learner_session() != session) {
-        session = s.learner->learner_session();
-        if (u < floor) failures.push_back(fmt::format("a learner session started at update {} < checkpoint {}", u, floor));
-      } else if (u < session_update) {
-        failures.push_back(fmt::format("the learner's update went back from {} to {} within a session", session_update, u));
+    std::mt19937_64 rng(a.seed);
+    std::vector<std::string> failures;
+    std::vector<std::int64_t> kill_checkpoints;  // checkpoint update read after each learner kill
+    int worker_kills = 0, worker_stops = 0, learner_kills = 0, link_cuts = 0;
+    std::int64_t updates_lost = 0, max_update = -1;
+    std::uint64_t session = 0, session_at_kill = 0;
+    std::int64_t floor = 0;  // the update the current learner session may not go below
+    std::int64_t session_update = -1;
+    std::map<int, Clock::time_point> stopped;  // SIGSTOPped pid -> when to SIGCONT
+    std::map<int, Clock::time_point> cut;      // worker whose link is down -> when to bring it up
+    std::map<int, int> cut_pid;                // worker whose link is down -> its pid at the cut
+    // Held sessions: the sessions of workers SIGSTOPped or cut off (pid, session at the fault) and, per learner
+    // session, its loss counters (they restart with each learner session).
+    struct HeldSession {
+      int worker = 0, pid = 0;
+      bool cut = false;            // a link cut (else a SIGSTOP)
+      double hold_s = 0;
+      bool declared_lost = false, reregistered = false, killed_later = false, learner_killed = false;
+      Clock::time_point until{};  // end of the hold
+    };
+    std::map<std::uint64_t, HeldSession> held_sessions;  // worker session at its SIGSTOP / cut
+    struct LostCounters {
+      std::uint64_t declared = 0, refused = 0, accepted_after = 0;
+    };
+    std::map<std::uint64_t, LostCounters> lost_by_learner;  // learner session -> newest counters
+    const auto t0 = Clock::now();
+    auto next_fault = t0 + std::chrono::milliseconds(static_cast<int>(1000 * a.fault_every_s));
+    auto elapsed_s = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+    auto held = [&](int pid) {
+      if (stopped.count(pid) != 0) return true;
+      for (const auto& [w, p] : cut_pid) {
+        if (p == pid) return true;
       }
-      session_update = u;
-      max_update = std::max(max_update, u);
-      LostCounters& lc = lost_by_learner[s.learner->learner_session()];
-      lc.declared = std::max(lc.declared, s.learner->lost_sessions_total());
-      lc.refused = std::max(lc.refused, s.learner->dropped_lost_session());
-      lc.accepted_after = std::max(lc.accepted_after, s.learner->accepted_after_lost());
-      for (std::uint64_t ls : s.learner->lost_sessions()) {
-        auto it = held_sessions.find(ls);
-        if (it != held_sessions.end()) it->second.declared_lost = true;
-      }
-    }
-    // A held worker's process heard again with another session: it re-registered.
-    for (const auto& [id, wv] : s.workers) {
-      for (auto& [sess, rec] : held_sessions) {
-        if (rec.pid == wv.status.pid() && sess != wv.status.worker_session() && !held(rec.pid)) rec.reregistered = true;
-      }
-    }
-    for (auto it = stopped.begin(); it != stopped.end();) {
-      if (Clock::now() >= it->second) {
-        ::kill(it->first, SIGCONT);
-        it = stopped.erase(it);
-      } else {
-        ++it;
-      }
-    }
-    for (auto it = cut.begin(); it != cut.end();) {
-      if (Clock::now() >= it->second) {
-        hosts->set_worker_link(it->first, true);
-        spdlog::info("chaos: link of worker {} up", it->first);
-        cut_pid.erase(it->first);
-        it = cut.erase(it);
-      } else {
-        ++it;
-      }
-    }
-    return s;
-  };
-  bool first_fault = true;
-  while (!stop.load() && elapsed_s() < 60.0 * a.minutes && fleet.running()) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    const auto s = observe();
-    if (Clock::now() < next_fault) continue;
-    const double gap = a.fault_every_s * (0.5 + std::uniform_real_distribution<double>(0, 1)(rng));
-    next_fault = Clock::now() + std::chrono::milliseconds(static_cast<int>(1000 * gap));
-    const std::string log = slurp(flog);
-    int kind = static_cast<int>(rng() % 100);
-    const int w = 1 + static_cast<int>(rng() % static_cast<std::uint64_t>(a.workers));
-    // Fault mix: SIGKILL a worker 40 %, SIGSTOP one 30 %, SIGKILL the learner 30 %; with --netns the first fault is
-    // a cut longer than the worker timeout (so every run checks a session close) and then 30 % are cuts, the rest
-    // scaled (kill 30 %, stop 20 %, learner 20 %).
-    enum class Fault { kKillWorker, kStopWorker, kKillLearner, kCut } fault;
-    if (!hosts) {
-      fault = kind < 40 ? Fault::kKillWorker : kind < 70 ? Fault::kStopWorker : Fault::kKillLearner;
-    } else {
-      fault = first_fault || kind < 30 ? Fault::kCut
-              : kind < 60              ? Fault::kKillWorker
-              : kind < 80              ? Fault::kStopWorker
-                                       : Fault::kKillLearner;
-    }
-    const int pid = last_started_pid(log, fmt::format("worker {}", w));
-    // The worker's session, from its heartbeat (the observer's newest view of that pid).
-    std::uint64_t sess = 0;
-    bool heard = false;  // its heartbeat is fresh: a live process (not one SIGKILLed and not yet restarted)
-    for (const auto& [id, wv] : s.workers) {
-      if (wv.status.pid() == pid) {
-        sess = wv.status.worker_session();
-        heard = !wv.lost;
-      }
-    }
-    if (fault == Fault::kKillWorker) {
-      if (pid > 0 && !held(pid) && ::kill(pid, SIGKILL) == 0) {
-        ++worker_kills;
-        for (auto& [hs, rec] : held_sessions) rec.killed_later |= rec.pid == pid;
-        spdlog::info("chaos: SIGKILL worker {} (pid {})", w, pid);
-      }
-    } else if (fault == Fault::kStopWorker) {
-      if (pid > 0 && !held(pid) && ::kill(pid, SIGSTOP) == 0) {
-        ++worker_stops;
-        const int hold_ms = 500 + static_cast<int>(rng() % 5000);
-        stopped[pid] = Clock::now() + std::chrono::milliseconds(hold_ms);
-        if (sess != 0 && heard) {
-          held_sessions[sess] =
-              HeldSession{.worker = w, .pid = pid, .cut = false, .hold_s = hold_ms / 1000.0, .until = stopped[pid]};
+      return false;
+    };
+    // One look at the fleet: update counts, loss counters, re-registrations; ends holds that are due.
+    auto observe = [&]() -> transport::FleetSnapshot {
+      const auto s = observer.snapshot();
+      if (s.learner) {
+        const std::int64_t u = s.learner->update();
+        if (s.learner->learner_session() != session) {
+          session = s.learner->learner_session();
+          if (u < floor) failures.push_back(fmt::format("a learner session started at update {} < checkpoint {}", u, floor));
+        } else if (u < session_update) {
+          failures.push_back(fmt::format("the learner's update went back from {} to {} within a session", session_update, u));
         }
-        spdlog::info("chaos: SIGSTOP worker {} (pid {}) for {:.1f} s", w, pid, hold_ms / 1000.0);
-      }
-    } else if (fault == Fault::kCut) {
-      const int hold_ms = first_fault ? static_cast<int>(1000 * (a.worker_timeout_s + 1.5))
-                                      : 500 + static_cast<int>(rng() % 5000);
-      if (pid > 0 && sess != 0 && heard && !held(pid) && ::kill(pid, 0) == 0) {
-        first_fault = false;
-        hosts->set_worker_link(w, false);
-        ++link_cuts;
-        cut[w] = Clock::now() + std::chrono::milliseconds(hold_ms);
-        held_sessions[sess] =
-            HeldSession{.worker = w, .pid = pid, .cut = true, .hold_s = hold_ms / 1000.0, .until = cut[w]};
-        cut_pid[w] = pid;
-        spdlog::info("chaos: link of worker {} (pid {}, session {:016x}) down for {:.1f} s", w, pid, sess,
-                     hold_ms / 1000.0);
-      }
-    } else {
-      // Only a learner that has resumed and published (so every kill is matched by one "resumed from" line).
-      const int lpid = last_started_pid(log, "learner");
-      const bool settled = session != session_at_kill &&
-                           resumed_updates(slurp(run / "learner.log")).size() == kill_checkpoints.size();
-      if (settled && lpid > 0 && ::kill(lpid, SIGKILL) == 0) {
-        session_at_kill = session;
-        ++learner_kills;
-        // A session held now (or until 2 s ago: the loss may not have reached this observer yet), or declared lost
-        // and not yet re-registered, had its fate in a learner that is gone: the next one never saw it (it neither
-        // closes it nor tells the worker to re-register).
-        for (auto& [hs, rec] : held_sessions) {
-          rec.learner_killed |= Clock::now() < rec.until + std::chrono::seconds(2) ||
-                                (rec.declared_lost && !rec.reregistered);
+        session_update = u;
+        max_update = std::max(max_update, u);
+        LostCounters& lc = lost_by_learner[s.learner->learner_session()];
+        lc.declared = std::max(lc.declared, s.learner->lost_sessions_total());
+        lc.refused = std::max(lc.refused, s.learner->dropped_lost_session());
+        lc.accepted_after = std::max(lc.accepted_after, s.learner->accepted_after_lost());
+        for (std::uint64_t ls : s.learner->lost_sessions()) {
+          auto it = held_sessions.find(ls);
+          if (it != held_sessions.end()) it->second.declared_lost = true;
         }
-        // Wait for the kill to take effect (the supervisor reaps it), then the checkpoint left behind must load.
-        transport::wait_until([&] { return ::kill(lpid, 0) != 0; }, 10);
-        try {
-          const std::int64_t c = config::read_checkpoint(ckpt).update();
-          if (!kill_checkpoints.empty() && c < kill_checkpoints.back()) {
-            failures.push_back(fmt::format("checkpoint went back from {} to {}", kill_checkpoints.back(), c));
+      }
+      // A held worker's process heard again with another session: it re-registered.
+      for (const auto& [id, wv] : s.workers) {
+        for (auto& [sess, rec] : held_sessions) {
+          if (rec.pid == wv.status.pid() && sess != wv.status.worker_session() && !held(rec.pid)) {
+            rec.reregistered = true;
           }
-          kill_checkpoints.push_back(c);
-          updates_lost += std::max<std::int64_t>(0, max_update - c);
-          floor = c;
-          spdlog::info("chaos: SIGKILL learner (pid {}) at update ~{}; checkpoint {} loads", lpid, max_update, c);
-        } catch (const std::exception& e) {
-          failures.push_back(fmt::format("after learner kill {}: {}", learner_kills, e.what()));
+        }
+      }
+      for (auto it = stopped.begin(); it != stopped.end();) {
+        if (Clock::now() >= it->second) {
+          ::kill(it->first, SIGCONT);
+          it = stopped.erase(it);
+        } else {
+          ++it;
+        }
+      }
+      for (auto it = cut.begin(); it != cut.end();) {
+        if (Clock::now() >= it->second) {
+          hosts->set_worker_link(it->first, true);
+          spdlog::info("chaos: link of worker {} up", it->first);
+          cut_pid.erase(it->first);
+          it = cut.erase(it);
+        } else {
+          ++it;
+        }
+      }
+      return s;
+    };
+    bool first_fault = true;
+    while (!stop.load() && elapsed_s() < 60.0 * a.minutes && fleet.running()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      const auto s = observe();
+      if (Clock::now() < next_fault) continue;
+      const double gap = a.fault_every_s * (0.5 + std::uniform_real_distribution<double>(0, 1)(rng));
+      next_fault = Clock::now() + std::chrono::milliseconds(static_cast<int>(1000 * gap));
+      const std::string log = slurp(flog);
+      int kind = static_cast<int>(rng() % 100);
+      const int w = 1 + static_cast<int>(rng() % static_cast<std::uint64_t>(a.workers));
+      // Fault mix: SIGKILL a worker 40 %, SIGSTOP one 30 %, SIGKILL the learner 30 %; with --netns the first fault is
+      // a cut longer than the worker timeout (so every run checks a session close) and then 30 % are cuts, the rest
+      // scaled (kill 30 %, stop 20 %, learner 20 %).
+      enum class Fault { kKillWorker, kStopWorker, kKillLearner, kCut } fault;
+      if (!hosts) {
+        fault = kind < 40 ? Fault::kKillWorker : kind < 70 ? Fault::kStopWorker : Fault::kKillLearner;
+      } else {
+        fault = first_fault || kind < 30 ? Fault::kCut
+                : kind < 60              ? Fault::kKillWorker
+                : kind < 80              ? Fault::kStopWorker
+                                         : Fault::kKillLearner;
+      }
+      const int pid = last_started_pid(log, fmt::format("worker {}", w));
+      // The worker's session, from its heartbeat (the observer's newest view of that pid).
+      std::uint64_t sess = 0;
+      bool heard = false;  // its heartbeat is fresh: a live process (not one SIGKILLed and not yet restarted)
+      for (const auto& [id, wv] : s.workers) {
+        if (wv.status.pid() == pid) {
+          sess = wv.status.worker_session();
+          heard = !wv.lost;
+        }
+      }
+      if (fault == Fault::kKillWorker) {
+        if (pid > 0 && !held(pid) && ::kill(pid, SIGKILL) == 0) {
+          ++worker_kills;
+          for (auto& [hs, rec] : held_sessions) rec.killed_later |= rec.pid == pid;
+          spdlog::info("chaos: SIGKILL worker {} (pid {})", w, pid);
+        }
+      } else if (fault == Fault::kStopWorker) {
+        if (pid > 0 && !held(pid) && ::kill(pid, SIGSTOP) == 0) {
+          ++worker_stops;
+          const int hold_ms = 500 + static_cast<int>(rng() % 5000);
+          stopped[pid] = Clock::now() + std::chrono::milliseconds(hold_ms);
+          if (sess != 0 && heard) {
+            held_sessions[sess] =
+                HeldSession{.worker = w, .pid = pid, .cut = false, .hold_s = hold_ms / 1000.0, .until = stopped[pid]};
+          }
+          spdlog::info("chaos: SIGSTOP worker {} (pid {}) for {:.1f} s", w, pid, hold_ms / 1000.0);
+        }
+      } else if (fault == Fault::kCut) {
+        const int hold_ms = first_fault ? static_cast<int>(1000 * (a.worker_timeout_s + 1.5))
+                                        : 500 + static_cast<int>(rng() % 5000);
+        if (pid > 0 && sess != 0 && heard && !held(pid) && ::kill(pid, 0) == 0) {
+          first_fault = false;
+          hosts->set_worker_link(w, false);
+          ++link_cuts;
+          cut[w] = Clock::now() + std::chrono::milliseconds(hold_ms);
+          held_sessions[sess] =
+              HeldSession{.worker = w, .pid = pid, .cut = true, .hold_s = hold_ms / 1000.0, .until = cut[w]};
+          cut_pid[w] = pid;
+          spdlog::info("chaos: link of worker {} (pid {}, session {:016x}) down for {:.1f} s", w, pid, sess,
+                       hold_ms / 1000.0);
+        }
+      } else {
+        // Only a learner that has resumed and published (so every kill is matched by one "resumed from" line).
+        const int lpid = last_started_pid(log, "learner");
+        const bool settled = session != session_at_kill &&
+                             resumed_updates(slurp(run / "learner.log")).size() == kill_checkpoints.size();
+        if (settled && lpid > 0 && ::kill(lpid, SIGKILL) == 0) {
+          session_at_kill = session;
+          ++learner_kills;
+          // A session held now (or until 2 s ago: the loss may not have reached this observer yet), or declared lost
+          // and not yet re-registered, had its fate in a learner that is gone: the next one never saw it (it neither
+          // closes it nor tells the worker to re-register).
+          for (auto& [hs, rec] : held_sessions) {
+            rec.learner_killed |= Clock::now() < rec.until + std::chrono::seconds(2) ||
+                                  (rec.declared_lost && !rec.reregistered);
+          }
+          // Wait for the kill to take effect (the supervisor reaps it), then the checkpoint left behind must load.
+          transport::wait_until([&] { return ::kill(lpid, 0) != 0; }, 10);
+          try {
+            const std::int64_t c = config::read_checkpoint(ckpt).update();
+            if (!kill_checkpoints.empty() && c < kill_checkpoints.back()) {
+              failures.push_back(fmt::format("checkpoint went back from {} to {}", kill_checkpoints.back(), c));
+            }
+            kill_checkpoints.push_back(c);
+            updates_lost += std::max<std::int64_t>(0, max_update - c);
+            floor = c;
+            spdlog::info("chaos: SIGKILL learner (pid {}) at update ~{}; checkpoint {} loads", lpid, max_update, c);
+          } catch (const std::exception& e) {
+            failures.push_back(fmt::format("after learner kill {}: {}", learner_kills, e.what()));
+          }
         }
       }
     }
-  }
-  for (const auto& [pid, when] : stopped) ::kill(pid, SIGCONT);
-  stopped.clear();
-  for (const auto& [w, when] : cut) hosts->set_worker_link(w, true);
-  cut.clear();
-  cut_pid.clear();
-  // Let the last restarted learner resume (its "resumed from" line) and the last held workers come back (they
-  // re-register once the learner's stats reach them) before stopping.
-  auto pending = [&] {
+    for (const auto& [pid, when] : stopped) ::kill(pid, SIGCONT);
+    stopped.clear();
+    for (const auto& [w, when] : cut) hosts->set_worker_link(w, true);
+    cut.clear();
+    cut_pid.clear();
+    // Let the last restarted learner resume (its "resumed from" line) and the last held workers come back (they
+    // re-register once the learner's stats reach them) before stopping.
+    auto pending = [&] {
+      for (const auto& [sess, rec] : held_sessions) {
+        if (rec.declared_lost && !rec.reregistered && !rec.killed_later && !rec.learner_killed) return true;
+      }
+      return false;
+    };
+    transport::wait_until(
+        [&] {
+          observe();
+          return resumed_updates(slurp(run / "learner.log")).size() >= kill_checkpoints.size() && !pending();
+        },
+        60);
+    fleet.signal(SIGINT);
+    const auto st = fleet.wait(120);
+    if (!st || !exited_ok(*st)) {
+      failures.push_back("fleet up did not end cleanly: " + (st ? describe_status(*st) : std::string("still running")));
+    }
+    const std::string fleet_log = slurp(flog);
+    for (int p : started_pids(fleet_log)) {
+      if (::kill(p, 0) == 0) failures.push_back(fmt::format("process {} is still alive", p));
+    }
+    if (::kill(-fleet.pid(), 0) == 0) failures.push_back("a process of the fleet's group is still alive");
+    if (hosts) {
+      for (int w = 1; w <= a.workers; ++w) {
+        for (int p : hosts->worker_pids(w)) {
+          failures.push_back(fmt::format("process {} is left on worker host {}", p, w));
+        }
+      }
+      discovery->stop(5);
+    }
+    std::int64_t final_update = -1;
+    try {
+      final_update = config::read_checkpoint(ckpt).update();
+      if (!kill_checkpoints.empty() && final_update < kill_checkpoints.back()) {
+        failures.push_back(fmt::format("final checkpoint {} < checkpoint {} after the last kill", final_update,
+                                       kill_checkpoints.back()));
+      }
+    } catch (const std::exception& e) {
+      failures.push_back(std::string("final checkpoint: ") + e.what());
+    }
+    const std::vector<std::int64_t> resumed = resumed_updates(slurp(run / "learner.log"));
+    if (resumed != kill_checkpoints) {
+      std::string r, k;
+      for (auto v : resumed) r += fmt::format(" {}", v);
+      for (auto v : kill_checkpoints) k += fmt::format(" {}", v);
+      failures.push_back(fmt::format("learner restarts resumed at [{} ] but the kills left checkpoints [{} ]", r, k));
+    }
+    // No transition accepted from a session after its loss; every held worker declared lost came back under a new
+    // session (unless it was SIGKILLed later, which the supervisor handles with a new process, or the learner that
+    // declared it was killed); every cut well past the worker timeout closed the session.
+    LostCounters lost_total;
+    for (const auto& [ls, lc] : lost_by_learner) {
+      lost_total.declared += lc.declared;
+      lost_total.refused += lc.refused;
+      lost_total.accepted_after += lc.accepted_after;
+      if (lc.accepted_after > 0) {
+        failures.push_back(fmt::format("learner session {:016x} accepted {} transitions from sessions it had declared lost",
+                                       ls, lc.accepted_after));
+      }
+    }
+    int stops_declared = 0, stops_reregistered = 0;
+    int long_cuts = 0, long_cuts_closed = 0, short_cuts = 0, short_cuts_closed = 0, cuts_reregistered = 0;
+    constexpr double kMargin_s = 1.0;  // heartbeat period, stats period and scheduling slack on a loaded machine
     for (const auto& [sess, rec] : held_sessions) {
-      if (rec.declared_lost && !rec.reregistered && !rec.killed_later && !rec.learner_killed) return true;
-    }
-    return false;
-  };
-  transport::wait_until(
-      [&] {
-        observe();
-        return resumed_updates(slurp(run / "learner.log")).size() >= kill_checkpoints.size() && !pending();
-      },
-      60);
-  fleet.signal(SIGINT);
-  const auto st = fleet.wait(120);
-  if (!st || !exited_ok(*st)) {
-    failures.push_back("fleet up did not end cleanly: " + (st ? describe_status(*st) : std::string("still running")));
-  }
-  const std::string fleet_log = slurp(flog);
-  for (int p : started_pids(fleet_log)) {
-    if (::kill(p, 0) == 0) failures.push_back(fmt::format("process {} is still alive", p));
-  }
-  if (::kill(-fleet.pid(), 0) == 0) failures.push_back("a process of the fleet's group is still alive");
-  if (hosts) {
-    for (int w = 1; w <= a.workers; ++w) {
-      for (int p : hosts->worker_pids(w)) failures.push_back(fmt::format("process {} is left on worker host {}", p, w));
-    }
-    discovery->stop(5);
-  }
-  std::int64_t final_update = -1;
-  try {
-    final_update = config::read_checkpoint(ckpt).update();
-    if (!kill_checkpoints.empty() && final_update < kill_checkpoints.back()) {
-      failures.push_back(fmt::format("final checkpoint {} < checkpoint {} after the last kill", final_update,
-                                     kill_checkpoints.back()));
-    }
-  } catch (const std::exception& e) {
-    failures.push_back(std::string("final checkpoint: ") + e.what());
-  }
-  const std::vector<std::int64_t> resumed = resumed_updates(slurp(run / "learner.log"));
-  if (resumed != kill_checkpoints) {
-    std::string r, k;
-    for (auto v : resumed) r += fmt::format(" {}", v);
-    for (auto v : kill_checkpoints) k += fmt::format(" {}", v);
-    failures.push_back(fmt::format("learner restarts resumed at [{} ] but the kills left checkpoints [{} ]", r, k));
-  }
-  // No transition accepted from a session after its loss; every held worker declared lost came back under a new
-  // session (unless it was SIGKILLed later, which the supervisor handles with a new process, or the learner that
-  // declared it was killed); every cut well past the worker timeout closed the session.
-  LostCounters lost_total;
-  for (const auto& [ls, lc] : lost_by_learner) {
-    lost_total.declared += lc.declared;
-    lost_total.refused += lc.refused;
-    lost_total.accepted_after += lc.accepted_after;
-    if (lc.accepted_after > 0) {
-      failures.push_back(fmt::format("learner session {:016x} accepted {} transitions from sessions it had declared lost",
-                                     ls, lc.accepted_after));
-    }
-  }
-  int stops_declared = 0, stops_reregistered = 0;
-  int long_cuts = 0, long_cuts_closed = 0, short_cuts = 0, short_cuts_closed = 0, cuts_reregistered = 0;
-  constexpr double kMargin_s = 1.0;  // heartbeat period, stats period and scheduling slack on a loaded machine
-  for (const auto& [sess, rec] : held_sessions) {
-    const bool exempt = rec.killed_later || rec.learner_killed;
-    if (rec.cut) {
-      if (rec.hold_s > a.worker_timeout_s + kMargin_s) {
-        ++long_cuts;
-        long_cuts_closed += rec.declared_lost ? 1 : 0;
-        if (!rec.declared_lost && !exempt) {
-          failures.push_back(fmt::format("worker {} (pid {}) was cut off for {:.1f} s (> --worker-timeout {} s) but its "
-                                         "session {:016x} was not declared lost", rec.worker, rec.pid, rec.hold_s,
-                                         a.worker_timeout_s, sess));
+      const bool exempt = rec.killed_later || rec.learner_killed;
+      if (rec.cut) {
+        if (rec.hold_s > a.worker_timeout_s + kMargin_s) {
+          ++long_cuts;
+          long_cuts_closed += rec.declared_lost ? 1 : 0;
+          if (!rec.declared_lost && !exempt) {
+            failures.push_back(fmt::format("worker {} (pid {}) was cut off for {:.1f} s (> --worker-timeout {} s) but its "
+                                           "session {:016x} was not declared lost", rec.worker, rec.pid, rec.hold_s,
+                                           a.worker_timeout_s, sess));
+          }
+        } else if (rec.hold_s < a.worker_timeout_s - kMargin_s) {
+          ++short_cuts;
+          short_cuts_closed += rec.declared_lost ? 1 : 0;
         }
-      } else if (rec.hold_s < a.worker_timeout_s - kMargin_s) {
-        ++short_cuts;
-        short_cuts_closed += rec.declared_lost ? 1 : 0;
+        cuts_reregistered += rec.declared_lost && rec.reregistered ? 1 : 0;
+      } else if (rec.declared_lost) {
+        ++stops_declared;
+        stops_reregistered += rec.reregistered ? 1 : 0;
       }
-      cuts_reregistered += rec.declared_lost && rec.reregistered ? 1 : 0;
-    } else if (rec.declared_lost) {
-      ++stops_declared;
-      stops_reregistered += rec.reregistered ? 1 : 0;
+      if (rec.declared_lost && !rec.reregistered && !exempt) {
+        failures.push_back(fmt::format("worker {} (pid {}) session {:016x} was declared lost but never re-registered",
+                                       rec.worker, rec.pid, sess));
+      }
     }
-    if (rec.declared_lost && !rec.reregistered && !exempt) {
-      failures.push_back(fmt::format("worker {} (pid {}) session {:016x} was declared lost but never re-registered",
-                                     rec.worker, rec.pid, sess));
+    const auto restarts_at = fleet_log.rfind("fleet: restarts: ");
+    const std::string restarts =
+        restarts_at == std::string::npos ? "?" : fleet_log.substr(restarts_at + 17, fleet_log.find('\n', restarts_at) - restarts_at - 17);
+    const auto last = observer.snapshot();
+    const std::string cuts_line =
+        hosts ? fmt::format("  link cuts: {} ({} longer than --worker-timeout {} s + {} s: {} closed the session; {} "
+                            "shorter than the timeout - {} s: {} closed it); {} cut-off workers re-registered\n",
+                            link_cuts, long_cuts, a.worker_timeout_s, kMargin_s, long_cuts_closed, short_cuts,
+                            kMargin_s, short_cuts_closed, cuts_reregistered)
+              : std::string();
+    print_stdout(fmt::format(
+        "chaos: {:.1f} min, {} workers{}, seed {}: {} worker SIGKILLs, {} worker SIGSTOP/SIGCONTs, {} learner SIGKILLs{}\n"
+        "  restarts: {}\n"
+        "  final checkpoint update {} (highest update seen {}); updates lost to learner kills {}\n"
+        "  dropped by the learner (last session): stale {}, unknown version {}, malformed {}\n"
+        "  lost sessions: {} declared lost by the learners ({} of them SIGSTOPped here, {} re-registered), {} transitions "
+        "refused from them, {} accepted after a loss\n"
+        "{}"
+        "  invariants: {}\n",
+        elapsed_s() / 60.0, a.workers, hosts ? " on network-namespace hosts" : "", a.seed, worker_kills, worker_stops,
+        learner_kills, hosts ? fmt::format(", {} link cuts", link_cuts) : std::string(), restarts, final_update,
+        max_update, updates_lost, last.learner ? last.learner->dropped_stale() : 0,
+        last.learner ? last.learner->dropped_unknown_version() : 0,
+        last.learner ? last.learner->dropped_malformed() : 0, lost_total.declared, stops_declared, stops_reregistered,
+        lost_total.refused, lost_total.accepted_after, cuts_line, failures.empty() ? "all hold" : fmt::format("{} FAILED", failures.size())));
+    for (const auto& f : failures) spdlog::error("chaos: {}", f);
+    if (!failures.empty()) throw Error(fmt::format("chaos: {} invariant(s) failed; run folder {}", failures.size(), run.string()));
+    discovery.reset();
+    hosts.reset();  // its `ip` commands log into the run folder
+    if (a.run_dir.empty()) {
+      std::error_code ec;
+      fs::remove_all(run, ec);
     }
-  }
-  const auto restarts_at = fleet_log.rfind("fleet: restarts: ");
-  const std::string restarts =
-      restarts_at == std::string::npos ? "?" : fleet_log.substr(restarts_at + 17, fleet_log.find('\n', restarts_at) - restarts_at - 17);
-  const auto last = observer.snapshot();
-  const std::string cuts_line =
-      hosts ? fmt::format("  link cuts: {} ({} longer than --worker-timeout {} s + {} s: {} closed the session; {} "
-                          "shorter than the timeout - {} s: {} closed it); {} cut-off workers re-registered\n",
-                          link_cuts, long_cuts, a.worker_timeout_s, kMargin_s, long_cuts_closed, short_cuts, kMargin_s,
-                          short_cuts_closed, cuts_reregistered)
-            : std::string();
-  print_stdout(fmt::format(
-      "chaos: {:.1f} min, {} workers{}, seed {}: {} worker SIGKILLs, {} worker SIGSTOP/SIGCONTs, {} learner SIGKILLs{}\n"
-      "  restarts: {}\n"
-      "  final checkpoint update {} (highest update seen {}); updates lost to learner kills {}\n"
-      "  dropped by the learner (last session): stale {}, unknown version {}, malformed {}\n"
-      "  lost sessions: {} declared lost by the learners ({} of them SIGSTOPped here, {} re-registered), {} transitions "
-      "refused from them, {} accepted after a loss\n"
-      "{}"
-      "  invariants: {}\n",
-      elapsed_s() / 60.0, a.workers, hosts ? " on network-namespace hosts" : "", a.seed, worker_kills, worker_stops,
-      learner_kills, hosts ? fmt::format(", {} link cuts", link_cuts) : std::string(), restarts, final_update,
-      max_update, updates_lost, last.learner ? last.learner->dropped_stale() : 0,
-      last.learner ? last.learner->dropped_unknown_version() : 0, last.learner ? last.learner->dropped_malformed() : 0,
-      lost_total.declared, stops_declared, stops_reregistered, lost_total.refused, lost_total.accepted_after, cuts_line,
-      failures.empty() ? "all hold" : fmt::format("{} FAILED", failures.size())));
-  for (const auto& f : failures) spdlog::error("chaos: {}", f);
-  if (!failures.empty()) throw Error(fmt::format("chaos: {} invariant(s) failed; run folder {}", failures.size(), run.string()));
-  discovery.reset();
-  hosts.reset();  // its `ip` commands log into the run folder
-  if (a.run_dir.empty()) {
-    std::error_code ec;
-    fs::remove_all(run, ec);
-  }
+  });
 }
 
 }  // namespace

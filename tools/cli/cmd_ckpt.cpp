@@ -61,12 +61,14 @@ void add_ckpt_catalogue_commands(CLI::App& ckpt) {
     TeardownDeadline teardown("casrl ckpt pull");
     transport::Participant participant({transport::resolve_domain(a->domain)}, "casrl-ckpt-pull");
     TeardownArm arm_teardown(teardown);
-    const transport::PulledCheckpoint got = transport::pull_checkpoint(participant, sel, a->timeout_s,
-                                                                       &install_stop_handlers());
-    write_file_atomic(a->out, got.bytes);
-    std::printf("%s: version %lld (%s, %zu bytes, checksum verified)\n", a->out.c_str(),
-                static_cast<long long>(got.version), got.file_name.c_str(), got.bytes.size());
-    std::fflush(stdout);
+    report_errors_now([&] {
+      const transport::PulledCheckpoint got = transport::pull_checkpoint(participant, sel, a->timeout_s,
+                                                                         &install_stop_handlers());
+      write_file_atomic(a->out, got.bytes);
+      std::printf("%s: version %lld (%s, %zu bytes, checksum verified)\n", a->out.c_str(),
+                  static_cast<long long>(got.version), got.file_name.c_str(), got.bytes.size());
+      std::fflush(stdout);
+    });
   });
 }
 

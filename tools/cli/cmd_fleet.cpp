@@ -133,107 +133,108 @@ void run_fleet(const FleetArgs& a) {
   transport::Participant participant({domain}, "casrl-fleet");
   transport::FleetObserver observer(participant);
   TeardownArm arm_teardown(teardown);  // armed after the processes below are stopped, before the DDS entities go
-
-  std::vector<std::string> largs = {learner_exe, "--run-dir", run_dir.string(), "--max-policy-lag",
-                                    std::to_string(a.max_policy_lag), "--prefetch", std::to_string(a.prefetch)};
-  largs.insert(largs.end(), common.begin(), common.end());
-  if (a.updates >= 0) largs.insert(largs.end(), {"--updates", std::to_string(a.updates)});
-  if (a.worker_timeout_s > 0) largs.insert(largs.end(), {"--worker-timeout", fmt::format("{}", a.worker_timeout_s)});
-  if (a.minutes > 0) largs.insert(largs.end(), {"--minutes", fmt::format("{}", a.minutes)});
-  const auto t0 = Clock::now();
-  if (a.max_restarts < 0) throw UsageError("--max-restarts must be >= 0");
-  if (!a.worker_netns.empty() && a.worker_netns.find("{}") == std::string::npos) {
-    throw UsageError("--worker-netns needs a {} where the worker id goes (e.g. host-{})");
-  }
-  const std::string ip_exe = a.worker_netns.empty() ? std::string() : find_system_exe("ip");
-  if (!a.worker_netns.empty() && ip_exe.empty()) throw Error("--worker-netns: no `ip` (iproute2) on this machine");
-  Supervised learner_sv("learner", largs, run_dir / "learner.log", a.max_restarts);
-  Subprocess& learner0 = learner_sv.proc();
-  std::vector<std::unique_ptr<Supervised>> workers;
-  // The configuration's environments are shared out (worker i gets its part), so K workers together step as
-  // many scenarios as `casrl train` does, and segments span as many policy versions.
-  const std::vector<int> shares = worker_env_shares(cfg.ppo().num_envs(), a.workers);
-  for (int i = 1; i <= a.workers; ++i) {
-    const int mine = shares[static_cast<std::size_t>(i - 1)];
-    std::vector<std::string> wargs = {worker_exe, "--id", std::to_string(i), "--envs", std::to_string(mine)};
-    wargs.insert(wargs.end(), common.begin(), common.end());
-    if (!a.worker_netns.empty()) {  // `ip netns exec` execs the worker: the pid stays the worker's
-      wargs.insert(wargs.begin(), {ip_exe, "netns", "exec", fmt::format(fmt::runtime(a.worker_netns), i)});
+  report_errors_now([&] {
+    std::vector<std::string> largs = {learner_exe, "--run-dir", run_dir.string(), "--max-policy-lag",
+                                      std::to_string(a.max_policy_lag), "--prefetch", std::to_string(a.prefetch)};
+    largs.insert(largs.end(), common.begin(), common.end());
+    if (a.updates >= 0) largs.insert(largs.end(), {"--updates", std::to_string(a.updates)});
+    if (a.worker_timeout_s > 0) largs.insert(largs.end(), {"--worker-timeout", fmt::format("{}", a.worker_timeout_s)});
+    if (a.minutes > 0) largs.insert(largs.end(), {"--minutes", fmt::format("{}", a.minutes)});
+    const auto t0 = Clock::now();
+    if (a.max_restarts < 0) throw UsageError("--max-restarts must be >= 0");
+    if (!a.worker_netns.empty() && a.worker_netns.find("{}") == std::string::npos) {
+      throw UsageError("--worker-netns needs a {} where the worker id goes (e.g. host-{})");
     }
-    workers.push_back(std::make_unique<Supervised>(fmt::format("worker {}", i), wargs,
-                                                   run_dir / fmt::format("worker-{}.log", i), a.max_restarts));
-  }
-  spdlog::info("fleet: learner (pid {}) and {} workers on DDS domain {}; logs and checkpoint in {}", learner0.pid(),
-               a.workers, domain, run_dir.string());
+    const std::string ip_exe = a.worker_netns.empty() ? std::string() : find_system_exe("ip");
+    if (!a.worker_netns.empty() && ip_exe.empty()) throw Error("--worker-netns: no `ip` (iproute2) on this machine");
+    Supervised learner_sv("learner", largs, run_dir / "learner.log", a.max_restarts);
+    Subprocess& learner0 = learner_sv.proc();
+    std::vector<std::unique_ptr<Supervised>> workers;
+    // The configuration's environments are shared out (worker i gets its part), so K workers together step as
+    // many scenarios as `casrl train` does, and segments span as many policy versions.
+    const std::vector<int> shares = worker_env_shares(cfg.ppo().num_envs(), a.workers);
+    for (int i = 1; i <= a.workers; ++i) {
+      const int mine = shares[static_cast<std::size_t>(i - 1)];
+      std::vector<std::string> wargs = {worker_exe, "--id", std::to_string(i), "--envs", std::to_string(mine)};
+      wargs.insert(wargs.end(), common.begin(), common.end());
+      if (!a.worker_netns.empty()) {  // `ip netns exec` execs the worker: the pid stays the worker's
+        wargs.insert(wargs.begin(), {ip_exe, "netns", "exec", fmt::format(fmt::runtime(a.worker_netns), i)});
+      }
+      workers.push_back(std::make_unique<Supervised>(fmt::format("worker {}", i), wargs,
+                                                     run_dir / fmt::format("worker-{}.log", i), a.max_restarts));
+    }
+    spdlog::info("fleet: learner (pid {}) and {} workers on DDS domain {}; logs and checkpoint in {}", learner0.pid(),
+                 a.workers, domain, run_dir.string());
 
-  // Gate on DDS matching (the learner sees every worker's trajectory writer; every worker holds weights), never on
-  // sleeps.
-  const bool up = transport::wait_until(
-      [&] {
-        if (!learner_sv.running()) return true;
-        const transport::FleetSnapshot s = observer.snapshot();
-        if (!s.learner || static_cast<int>(s.learner->matched_workers()) < a.workers) return false;
-        int running = 0;
-        for (const auto& [id, w] : s.workers) running += (!w.lost && w.status.policy_version() >= 0) ? 1 : 0;
-        return running >= a.workers;
-      },
-      a.discovery_timeout_s, &stop);
-  if (!learner_sv.running() && !exited_ok(learner_sv.proc().status().value_or(1))) {
-    throw Error("the learner exited during start-up (" + describe_status(learner_sv.proc().status().value_or(0)) +
-                "); see " + (run_dir / "learner.log").string());
-  }
-  if (up && learner_sv.running()) {
-    spdlog::info("fleet up: learner matched {} workers in {:.1f} s", a.workers,
-                 std::chrono::duration<double>(Clock::now() - t0).count());
-  } else if (!stop.load()) {
-    spdlog::warn("fleet: not every worker matched within {:.0f} s; continuing (see `casrl monitor`)",
-                 a.discovery_timeout_s);
-  }
+    // Gate on DDS matching (the learner sees every worker's trajectory writer; every worker holds weights), never on
+    // sleeps.
+    const bool up = transport::wait_until(
+        [&] {
+          if (!learner_sv.running()) return true;
+          const transport::FleetSnapshot s = observer.snapshot();
+          if (!s.learner || static_cast<int>(s.learner->matched_workers()) < a.workers) return false;
+          int running = 0;
+          for (const auto& [id, w] : s.workers) running += (!w.lost && w.status.policy_version() >= 0) ? 1 : 0;
+          return running >= a.workers;
+        },
+        a.discovery_timeout_s, &stop);
+    if (!learner_sv.running() && !exited_ok(learner_sv.proc().status().value_or(1))) {
+      throw Error("the learner exited during start-up (" + describe_status(learner_sv.proc().status().value_or(0)) +
+                  "); see " + (run_dir / "learner.log").string());
+    }
+    if (up && learner_sv.running()) {
+      spdlog::info("fleet up: learner matched {} workers in {:.1f} s", a.workers,
+                   std::chrono::duration<double>(Clock::now() - t0).count());
+    } else if (!stop.load()) {
+      spdlog::warn("fleet: not every worker matched within {:.0f} s; continuing (see `casrl monitor`)",
+                   a.discovery_timeout_s);
+    }
 
-  const std::int64_t target = a.updates >= 0 ? a.updates : cfg.updates();
-  Progress progress("fleet", target > 0 ? target : 0, "updates");
-  std::int64_t shown = -1, first_update = -1;
-  while (!stop.load() && learner_sv.supervise(a.restart_learner)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    for (auto& w : workers) w->supervise(true);
-    const transport::FleetSnapshot s = observer.snapshot();
-    if (!s.learner) continue;
-    const wire::LearnerStats& l = *s.learner;
-    if (first_update < 0) {
-      first_update = l.update();
+    const std::int64_t target = a.updates >= 0 ? a.updates : cfg.updates();
+    Progress progress("fleet", target > 0 ? target : 0, "updates");
+    std::int64_t shown = -1, first_update = -1;
+    while (!stop.load() && learner_sv.supervise(a.restart_learner)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      for (auto& w : workers) w->supervise(true);
+      const transport::FleetSnapshot s = observer.snapshot();
+      if (!s.learner) continue;
+      const wire::LearnerStats& l = *s.learner;
+      if (first_update < 0) {
+        first_update = l.update();
+        shown = l.update();
+      }
+      int live = 0, restarts = learner_sv.restarts();
+      for (const auto& w : workers) restarts += w->restarts();
+      std::int64_t vmin = -1;
+      for (const auto& [id, w] : s.workers) {
+        if (w.lost) continue;
+        ++live;
+        vmin = vmin < 0 ? w.status.policy_version() : std::min(vmin, w.status.policy_version());
+      }
+      const std::int64_t done = std::max<std::int64_t>(0, l.update() - shown);
       shown = l.update();
+      progress.tick(done, fmt::format("update {} | {:.0f} samples/s | update {:.2f} s | lag {:.2f} | queue {} | "
+                                      "workers {}/{} (oldest v{}) | dropped stale {} overflow {} | restarts {}",
+                                      l.update(), l.samples_per_s(), l.update_s(), l.lag_mean(), l.queue_depth(), live,
+                                      a.workers, vmin, l.dropped_stale(), l.dropped_overflow(), restarts));
     }
-    int live = 0, restarts = learner_sv.restarts();
-    for (const auto& w : workers) restarts += w->restarts();
-    std::int64_t vmin = -1;
-    for (const auto& [id, w] : s.workers) {
-      if (w.lost) continue;
-      ++live;
-      vmin = vmin < 0 ? w.status.policy_version() : std::min(vmin, w.status.policy_version());
+    if (stop.load()) spdlog::info("fleet: stopping (signal {}); the learner writes its checkpoint", stop_signal());
+    // Learner first (it checkpoints on SIGTERM), then the workers.
+    Subprocess& learner = learner_sv.proc();
+    const int ls = learner.running() ? learner.stop(120.0) : learner.status().value_or(0);
+    for (auto& w : workers) w->proc().stop(10.0);
+    std::string counts = fmt::format("learner {}", learner_sv.restarts());
+    for (const auto& w : workers) counts += fmt::format(", {} {}", w->name(), w->restarts());
+    spdlog::info("fleet: restarts: {}", counts);
+    progress.finish(fmt::format("learner {}", describe_status(ls)));
+    const transport::FleetSnapshot s = observer.snapshot();
+    const std::string down = fmt::format("fleet down: learner {}; update {}; checkpoint {}", describe_status(ls),
+                                         s.learner ? s.learner->update() : -1, (run_dir / "checkpoint.ckpt").string());
+    if (!print_stdout(down + "\n")) spdlog::info("{}", down);  // stdout gone: the line still reaches fleet.log
+    if (!exited_ok(ls) && !stop.load()) {
+      throw Error("the learner ended with " + describe_status(ls) + "; see " + (run_dir / "learner.log").string());
     }
-    const std::int64_t done = std::max<std::int64_t>(0, l.update() - shown);
-    shown = l.update();
-    progress.tick(done, fmt::format("update {} | {:.0f} samples/s | update {:.2f} s | lag {:.2f} | queue {} | "
-                                    "workers {}/{} (oldest v{}) | dropped stale {} overflow {} | restarts {}",
-                                    l.update(), l.samples_per_s(), l.update_s(), l.lag_mean(), l.queue_depth(), live,
-                                    a.workers, vmin, l.dropped_stale(), l.dropped_overflow(), restarts));
-  }
-  if (stop.load()) spdlog::info("fleet: stopping (signal {}); the learner writes its checkpoint", stop_signal());
-  // Learner first (it checkpoints on SIGTERM), then the workers.
-  Subprocess& learner = learner_sv.proc();
-  const int ls = learner.running() ? learner.stop(120.0) : learner.status().value_or(0);
-  for (auto& w : workers) w->proc().stop(10.0);
-  std::string counts = fmt::format("learner {}", learner_sv.restarts());
-  for (const auto& w : workers) counts += fmt::format(", {} {}", w->name(), w->restarts());
-  spdlog::info("fleet: restarts: {}", counts);
-  progress.finish(fmt::format("learner {}", describe_status(ls)));
-  const transport::FleetSnapshot s = observer.snapshot();
-  const std::string down = fmt::format("fleet down: learner {}; update {}; checkpoint {}", describe_status(ls),
-                                       s.learner ? s.learner->update() : -1, (run_dir / "checkpoint.ckpt").string());
-  if (!print_stdout(down + "\n")) spdlog::info("{}", down);  // stdout gone: the line still reaches fleet.log
-  if (!exited_ok(ls) && !stop.load()) {
-    throw Error("the learner ended with " + describe_status(ls) + "; see " + (run_dir / "learner.log").string());
-  }
+  });
 }
 
 }  // namespace

@@ -285,8 +285,10 @@ void run_status(const StatusArgs& a) {
   transport::Participant participant({std::stoi(domain)}, "casrl-fleet-status");
   transport::FleetObserver observer(participant);
   TeardownArm arm_teardown(teardown);
-  fmt::print("fleet (DDS domain {}, discovery server {}):\n", domain, server);
-  fmt::print("{}", transport::render_text(transport::settled_snapshot(observer, a.timeout_s, 3.0, &stop)));
+  report_errors_now([&] {
+    fmt::print("fleet (DDS domain {}, discovery server {}):\n", domain, server);
+    fmt::print("{}", transport::render_text(transport::settled_snapshot(observer, a.timeout_s, 3.0, &stop)));
+  });
 }
 
 }  // namespace

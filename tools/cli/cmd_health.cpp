@@ -44,45 +44,47 @@ void run_health(const HealthArgs& a) {
   // Anything older than max-age counts as silent; the observer only holds what arrived after it was created.
   transport::FleetObserver observer(participant, a.max_age_s);
   TeardownArm arm_teardown(teardown);
-  const auto t0 = std::chrono::steady_clock::now();
-  auto matches = [&](const transport::WorkerView& w) {
-    return (a.id < 0 || w.status.worker_id() == static_cast<std::uint32_t>(a.id)) &&
-           (host.empty() || w.status.host() == host);
-  };
-  std::string what;
-  if (a.role == "learner") {
-    what = "the learner";
-  } else {
-    what = "worker";
-    if (a.id >= 0) what += fmt::format(" {}", a.id);
-    if (!host.empty()) what += fmt::format(" on host {}", host);
-    if (a.id < 0 && host.empty()) what = "any worker";
-  }
-  std::string found;
-  const bool ok = transport::wait_until(
-      [&] {
-        const transport::FleetSnapshot s = observer.snapshot();
-        if (a.role == "learner") {
-          if (!s.learner) return false;
-          found = fmt::format("learner {} at update {} (session {:x})", s.learner->state(), s.learner->update(),
-                              s.learner->learner_session());
-          return true;
-        }
-        for (const auto& [id, w] : s.workers) {
-          if (!matches(w)) continue;
-          found = fmt::format("worker {} {} at policy v{} (pid {} on {})", id, w.status.state(),
-                              w.status.policy_version(), w.status.pid(), w.status.host());
-          return true;
-        }
-        return false;
-      },
-      a.max_age_s, &stop);
-  const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (ok) {
-    fmt::print("healthy: {} (heard after {:.1f} s on DDS domain {})\n", found, waited_s, domain);
-    return;
-  }
-  throw Error(fmt::format("unhealthy: no heartbeat from {} within {:.1f} s on DDS domain {}", what, a.max_age_s, domain));
+  report_errors_now([&] {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto matches = [&](const transport::WorkerView& w) {
+      return (a.id < 0 || w.status.worker_id() == static_cast<std::uint32_t>(a.id)) &&
+             (host.empty() || w.status.host() == host);
+    };
+    std::string what;
+    if (a.role == "learner") {
+      what = "the learner";
+    } else {
+      what = "worker";
+      if (a.id >= 0) what += fmt::format(" {}", a.id);
+      if (!host.empty()) what += fmt::format(" on host {}", host);
+      if (a.id < 0 && host.empty()) what = "any worker";
+    }
+    std::string found;
+    const bool ok = transport::wait_until(
+        [&] {
+          const transport::FleetSnapshot s = observer.snapshot();
+          if (a.role == "learner") {
+            if (!s.learner) return false;
+            found = fmt::format("learner {} at update {} (session {:x})", s.learner->state(), s.learner->update(),
+                                s.learner->learner_session());
+            return true;
+          }
+          for (const auto& [id, w] : s.workers) {
+            if (!matches(w)) continue;
+            found = fmt::format("worker {} {} at policy v{} (pid {} on {})", id, w.status.state(),
+                                w.status.policy_version(), w.status.pid(), w.status.host());
+            return true;
+          }
+          return false;
+        },
+        a.max_age_s, &stop);
+    const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (ok) {
+      fmt::print("healthy: {} (heard after {:.1f} s on DDS domain {})\n", found, waited_s, domain);
+      return;
+    }
+    throw Error(fmt::format("unhealthy: no heartbeat from {} within {:.1f} s on DDS domain {}", what, a.max_age_s, domain));
+  });
 }
 
 }  // namespace

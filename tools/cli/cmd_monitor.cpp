@@ -43,42 +43,43 @@ void run_monitor(const MonitorArgs& a) {
   transport::Participant participant({domain}, "casrl-monitor");
   transport::FleetObserver observer(participant, a.lost_after_s);
   TeardownArm arm_teardown(teardown);
-
-  std::unique_ptr<metrics::MetricsServer> server;  // stopped and joined when this function ends
-  if (a.prometheus_port > 0) {
-    server = std::make_unique<metrics::MetricsServer>(metrics::Endpoint{"127.0.0.1", a.prometheus_port},
-                                                      [&observer](metrics::Exposition& e) {
-                                                        transport::describe_fleet(observer.snapshot(), e);
-                                                      },
-                                                      "--prometheus");
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  if (a.once) {
-    // Up to 10 s for the learner's stats, then up to 3 s for the heartbeat of every worker it reports live.
-    const transport::FleetSnapshot snap = transport::settled_snapshot(observer, 10.0, 3.0, &stop);
-    if (!snap.learner && snap.workers.empty() && snap.servers.empty()) {
-      // Nothing heard: no fleet here, or one this monitor may not read (a secured fleet without --secure, or
-      // the wrong credentials: DDS-Security reports that only as "no match").
-      throw Error(fmt::format("no fleet seen on DDS domain {} within 10 s (no learner stats, no worker or policy-server heartbeats){}",
-                              domain, a.common.secure.enabled() ? "" : "; a secured fleet is invisible without --secure DIR"));
+  report_errors_now([&] {
+    std::unique_ptr<metrics::MetricsServer> server;  // stopped and joined when the work ends
+    if (a.prometheus_port > 0) {
+      server = std::make_unique<metrics::MetricsServer>(metrics::Endpoint{"127.0.0.1", a.prometheus_port},
+                                                        [&observer](metrics::Exposition& e) {
+                                                          transport::describe_fleet(observer.snapshot(), e);
+                                                        },
+                                                        "--prometheus");
     }
-    print_stdout(transport::render_text(snap));
-  } else {
-    const bool tty = isatty(STDOUT_FILENO) != 0;
-    while (!stop.load() && (a.duration_s <= 0 || elapsed() < a.duration_s)) {
-      const std::string view = transport::render_text(observer.snapshot());
-      if (tty) {
-        print_stdout(fmt::format("\033[H\033[2Jcasrl monitor (DDS domain {}) - Ctrl-C to quit\n\n{}", domain, view));
-      } else {
-        print_stdout(fmt::format("--- {:.0f} s\n{}", elapsed(), view));
+    const auto t0 = std::chrono::steady_clock::now();
+    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+    if (a.once) {
+      // Up to 10 s for the learner's stats, then up to 3 s for the heartbeat of every worker it reports live.
+      const transport::FleetSnapshot snap = transport::settled_snapshot(observer, 10.0, 3.0, &stop);
+      if (!snap.learner && snap.workers.empty() && snap.servers.empty()) {
+        // Nothing heard: no fleet here, or one this monitor may not read (a secured fleet without --secure, or
+        // the wrong credentials: DDS-Security reports that only as "no match").
+        throw Error(fmt::format("no fleet seen on DDS domain {} within 10 s (no learner stats, no worker or policy-server heartbeats){}",
+                                domain, a.common.secure.enabled() ? "" : "; a secured fleet is invisible without --secure DIR"));
       }
-      const auto next = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.refresh_s);
-      while (!stop.load() && std::chrono::steady_clock::now() < next) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      print_stdout(transport::render_text(snap));
+    } else {
+      const bool tty = isatty(STDOUT_FILENO) != 0;
+      while (!stop.load() && (a.duration_s <= 0 || elapsed() < a.duration_s)) {
+        const std::string view = transport::render_text(observer.snapshot());
+        if (tty) {
+          print_stdout(fmt::format("\033[H\033[2Jcasrl monitor (DDS domain {}) - Ctrl-C to quit\n\n{}", domain, view));
+        } else {
+          print_stdout(fmt::format("--- {:.0f} s\n{}", elapsed(), view));
+        }
+        const auto next = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.refresh_s);
+        while (!stop.load() && std::chrono::steady_clock::now() < next) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        }
       }
     }
-  }
+  });
 }
 
 struct ScenarioArgs {
@@ -142,65 +143,67 @@ void run_scenario_set(const ScenarioArgs& a) {
   transport::FleetObserver observer(participant);
   transport::Writer<wire::ScenarioCommand> writer(participant, transport::Topic::kScenarioCommands);
   TeardownArm arm_teardown(teardown);
-  // The target must be known (heartbeat) and matched before the command is sent (commands are not kept).
-  // --all: the learner's list of live workers is the fleet (heartbeats arrive one by one); without a learner,
-  // the workers heard from in the first 2 s.
-  const auto t_start = std::chrono::steady_clock::now();
-  auto targets_known = [&] {
-    const auto s = observer.snapshot();
-    if (a.all) {
-      std::size_t want = 0;
-      if (s.learner) {
-        for (std::uint32_t id : s.learner->live_workers()) {
-          if (s.workers.count(id) == 0) return false;
+  report_errors_now([&] {
+    // The target must be known (heartbeat) and matched before the command is sent (commands are not kept).
+    // --all: the learner's list of live workers is the fleet (heartbeats arrive one by one); without a learner,
+    // the workers heard from in the first 2 s.
+    const auto t_start = std::chrono::steady_clock::now();
+    auto targets_known = [&] {
+      const auto s = observer.snapshot();
+      if (a.all) {
+        std::size_t want = 0;
+        if (s.learner) {
+          for (std::uint32_t id : s.learner->live_workers()) {
+            if (s.workers.count(id) == 0) return false;
+          }
+          want = s.learner->live_workers().size();
+        } else if (std::chrono::steady_clock::now() - t_start < std::chrono::seconds(2)) {
+          return false;
         }
-        want = s.learner->live_workers().size();
-      } else if (std::chrono::steady_clock::now() - t_start < std::chrono::seconds(2)) {
-        return false;
+        want = std::max(want, s.workers.size());
+        return want > 0 && writer.matched() >= static_cast<int>(want);
       }
-      want = std::max(want, s.workers.size());
-      return want > 0 && writer.matched() >= static_cast<int>(want);
+      auto it = s.workers.find(a.worker);
+      return it != s.workers.end() && !it->second.lost && writer.matched() >= 1;
+    };
+    if (!transport::wait_until(targets_known, a.timeout_s, &stop)) {
+      std::string known;
+      for (const auto& [id, w] : observer.snapshot().workers) known += fmt::format(" {}{}", id, w.lost ? "(lost)" : "");
+      throw Error(fmt::format("worker {} not found on DDS domain {} within {:.0f} s (workers seen:{})",
+                              a.all ? std::string("*") : std::to_string(a.worker), domain, a.timeout_s,
+                              known.empty() ? " none" : known));
     }
-    auto it = s.workers.find(a.worker);
-    return it != s.workers.end() && !it->second.lost && writer.matched() >= 1;
-  };
-  if (!transport::wait_until(targets_known, a.timeout_s, &stop)) {
-    std::string known;
-    for (const auto& [id, w] : observer.snapshot().workers) known += fmt::format(" {}{}", id, w.lost ? "(lost)" : "");
-    throw Error(fmt::format("worker {} not found on DDS domain {} within {:.0f} s (workers seen:{})",
-                            a.all ? std::string("*") : std::to_string(a.worker), domain, a.timeout_s,
-                            known.empty() ? " none" : known));
-  }
-  auto applied = [&] {
-    const auto s = observer.snapshot();
-    for (const auto& [id, w] : s.workers) {
-      if ((a.all || id == a.worker) && !w.lost && w.status.last_command_id() < cmd.command_id()) return false;
+    auto applied = [&] {
+      const auto s = observer.snapshot();
+      for (const auto& [id, w] : s.workers) {
+        if ((a.all || id == a.worker) && !w.lost && w.status.last_command_id() < cmd.command_id()) return false;
+      }
+      return true;
+    };
+    // Resent (same id; workers apply an id once) until every target reports it applied: a reader that matched
+    // this writer later than the writer matched it can miss a volatile sample.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.timeout_s);
+    bool done = false;
+    while (!done && !stop.load() && std::chrono::steady_clock::now() < deadline) {
+      if (!writer.write(cmd)) spdlog::warn("the scenario command was not accepted by DDS; retrying");
+      writer.wait_acked(1.0);
+      done = transport::wait_until(applied, 1.0, &stop);
     }
-    return true;
-  };
-  // Resent (same id; workers apply an id once) until every target reports it applied: a reader that matched
-  // this writer later than the writer matched it can miss a volatile sample.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.timeout_s);
-  bool done = false;
-  while (!done && !stop.load() && std::chrono::steady_clock::now() < deadline) {
-    if (!writer.write(cmd)) spdlog::warn("the scenario command was not accepted by DDS; retrying");
-    writer.wait_acked(1.0);
-    done = transport::wait_until(applied, 1.0, &stop);
-  }
-  if (!done) {
-    throw Error(fmt::format("the scenario command was not reported applied within {:.0f} s (see the worker's log)",
-                            a.timeout_s));
-  }
-  std::string refused;
-  for (const auto& [id, w] : observer.snapshot().workers) {
-    if (!(a.all || id == a.worker) || w.lost) continue;
-    if (w.status.last_command_id() == cmd.command_id() && !w.status.last_command_error().empty()) {
-      refused += fmt::format(" worker {}: {};", id, w.status.last_command_error());
-    } else {
-      print_stdout(fmt::format("worker {}: {} (command {})\n", id, w.status.scenario_id(), cmd.command_id()));
+    if (!done) {
+      throw Error(fmt::format("the scenario command was not reported applied within {:.0f} s (see the worker's log)",
+                              a.timeout_s));
     }
-  }
-  if (!refused.empty()) throw InputError("the scenario command was refused:" + refused);
+    std::string refused;
+    for (const auto& [id, w] : observer.snapshot().workers) {
+      if (!(a.all || id == a.worker) || w.lost) continue;
+      if (w.status.last_command_id() == cmd.command_id() && !w.status.last_command_error().empty()) {
+        refused += fmt::format(" worker {}: {};", id, w.status.last_command_error());
+      } else {
+        print_stdout(fmt::format("worker {}: {} (command {})\n", id, w.status.scenario_id(), cmd.command_id()));
+      }
+    }
+    if (!refused.empty()) throw InputError("the scenario command was refused:" + refused);
+  });
 }
 
 }  // namespace

@@ -217,86 +217,91 @@ int run_robot(const RobotsArgs& a, int domain) {
   // re-create, so a robot not connected to the server and the world after 10 s re-creates its whole link (a new
   // GUID gets a new handshake). Nothing is exchanged before the world sees every robot, so nothing is lost.
   std::unique_ptr<Link> link;
-  const auto give_up =
-      std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                             std::chrono::duration<double>(a.connect_timeout_s));
-  for (int attempt = 0; !stop.load(); ++attempt) {
-    link.reset();
-    link = std::make_unique<Link>(domain, a.id, n, on_odom);
-    const double left_s = std::chrono::duration<double>(give_up - std::chrono::steady_clock::now()).count();
-    const double wait_s = a.secure.enabled() ? std::min(10.0, left_s) : left_s;
-    if (transport::wait_until([&] { return link->connected(); }, std::max(0.0, wait_s), &stop)) break;
-    if (stop.load()) break;
-    if (std::chrono::steady_clock::now() >= give_up) {
-      if (!link->client.server_matched()) {
-        throw Error(fmt::format("no policy server answered on the DDS domain within {:.0f} s", a.connect_timeout_s) +
-                    (a.secure.enabled() ? "" : " (a secured policy server is invisible without --secure DIR)"));
-      }
-      throw Error(fmt::format("the world did not connect within {:.0f} s", a.connect_timeout_s));
-    }
-    spdlog::warn("robot {}: not connected to the policy server and the world after {:.0f} s (DDS-Security handshake "
-                 "stuck?); re-creating its participant (attempt {})",
-                 a.id, wait_s, attempt + 2);
-  }
-  if (stop.load()) return 0;
-  auto& client = link->client;
-  auto& cmd = link->cmd;
-  const sim::AgentSpec& me = tc.agents[static_cast<std::size_t>(a.id)];
-  for (std::int64_t step = 0; !stop.load(); ++step) {
-    std::vector<Odometry> now(static_cast<std::size_t>(n));
-    {
-      std::unique_lock<std::mutex> lock(mu);
-      // Short waits: a stop signal does not notify the condition variable.
-      const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
-      bool all = false;
-      while (!stop.load() && !all && std::chrono::steady_clock::now() < deadline) {
-        all = cv.wait_for(lock, std::chrono::milliseconds(50), [&] {
-          for (const auto& m : odom) {
-            if (m.count(step) == 0) return false;
-          }
-          return true;
-        });
-      }
+  // Declared outside the work: an error is logged (report_errors_now) before the link is destroyed.
+  return report_errors_now([&] {
+    const auto give_up =
+        std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                               std::chrono::duration<double>(a.connect_timeout_s));
+    for (int attempt = 0; !stop.load(); ++attempt) {
+      link.reset();
+      link = std::make_unique<Link>(domain, a.id, n, on_odom);
+      const double left_s = std::chrono::duration<double>(give_up - std::chrono::steady_clock::now()).count();
+      const double wait_s = a.secure.enabled() ? std::min(10.0, left_s) : left_s;
+      if (transport::wait_until([&] { return link->connected(); }, std::max(0.0, wait_s), &stop)) break;
       if (stop.load()) break;
-      if (!all) throw Error(fmt::format("no odometry for step {} within 600 s", step));
-      for (int j = 0; j < n; ++j) {
-        auto& m = odom[static_cast<std::size_t>(j)];
-        now[static_cast<std::size_t>(j)] = m.at(step);
-        m.erase(m.begin(), m.upper_bound(step));
+      if (std::chrono::steady_clock::now() >= give_up) {
+        if (!link->client.server_matched()) {
+          throw Error(fmt::format("no policy server answered on the DDS domain within {:.0f} s", a.connect_timeout_s) +
+                      (a.secure.enabled() ? "" : " (a secured policy server is invisible without --secure DIR)"));
+        }
+        throw Error(fmt::format("the world did not connect within {:.0f} s", a.connect_timeout_s));
       }
+      spdlog::warn("robot {}: not connected to the policy server and the world after {:.0f} s (DDS-Security handshake "
+                   "stuck?); re-creating its participant (attempt {})",
+                   a.id, wait_s, attempt + 2);
     }
-    policy::RobotState s;
-    const Odometry& o = now[static_cast<std::size_t>(a.id)];
-    s.x_m = o.pose().pose().position().x();
-    s.y_m = o.pose().pose().position().y();
-    s.heading_rad = 2.0 * std::atan2(o.pose().pose().orientation().z(), o.pose().pose().orientation().w());
-    s.vx_mps = o.twist().twist().linear().x();
-    s.vy_mps = o.twist().twist().linear().y();
-    s.goal_x_m = me.goal_x;
-    s.goal_y_m = me.goal_y;
-    s.pref_speed_mps = me.pref_speed_mps;
-    s.radius_m = me.radius_m;
-    for (int j = 0; j < n; ++j) {
-      if (j == a.id) continue;
-      const Odometry& q = now[static_cast<std::size_t>(j)];
-      s.neighbours.push_back({q.pose().pose().position().x(), q.pose().pose().position().y(),
-                              q.twist().twist().linear().x(), q.twist().twist().linear().y(),
-                              tc.agents[static_cast<std::size_t>(j)].radius_m});
+    if (stop.load()) return 0;
+    auto& client = link->client;
+    auto& cmd = link->cmd;
+    const sim::AgentSpec& me = tc.agents[static_cast<std::size_t>(a.id)];
+    for (std::int64_t step = 0; !stop.load(); ++step) {
+      std::vector<Odometry> now(static_cast<std::size_t>(n));
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        // Short waits: a stop signal does not notify the condition variable.
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
+        bool all = false;
+        while (!stop.load() && !all && std::chrono::steady_clock::now() < deadline) {
+          all = cv.wait_for(lock, std::chrono::milliseconds(50), [&] {
+            for (const auto& m : odom) {
+              if (m.count(step) == 0) return false;
+            }
+            return true;
+          });
+        }
+        if (stop.load()) break;
+        if (!all) throw Error(fmt::format("no odometry for step {} within 600 s", step));
+        for (int j = 0; j < n; ++j) {
+          auto& m = odom[static_cast<std::size_t>(j)];
+          now[static_cast<std::size_t>(j)] = m.at(step);
+          m.erase(m.begin(), m.upper_bound(step));
+        }
+      }
+      policy::RobotState s;
+      const Odometry& o = now[static_cast<std::size_t>(a.id)];
+      s.x_m = o.pose().pose().position().x();
+      s.y_m = o.pose().pose().position().y();
+      s.heading_rad = 2.0 * std::atan2(o.pose().pose().orientation().z(), o.pose().pose().orientation().w());
+      s.vx_mps = o.twist().twist().linear().x();
+      s.vy_mps = o.twist().twist().linear().y();
+      s.goal_x_m = me.goal_x;
+      s.goal_y_m = me.goal_y;
+      s.pref_speed_mps = me.pref_speed_mps;
+      s.radius_m = me.radius_m;
+      for (int j = 0; j < n; ++j) {
+        if (j == a.id) continue;
+        const Odometry& q = now[static_cast<std::size_t>(j)];
+        s.neighbours.push_back({q.pose().pose().position().x(), q.pose().pose().position().y(),
+                                q.twist().twist().linear().x(), q.twist().twist().linear().y(),
+                                tc.agents[static_cast<std::size_t>(j)].radius_m});
+      }
+      ActRequest rq;
+      policy::to_wire(s, static_cast<std::uint32_t>(a.id), "", rq);
+      ActReply rep;
+      if (!client.call(rq, rep, a.timeout_s)) {
+        throw Error(fmt::format("the policy server did not answer step {}", step));
+      }
+      Twist t;
+      if (policy::refused(static_cast<policy::Status>(rep.error_code()))) {
+        spdlog::warn("robot {} step {}: request refused: {} (stopping in place)", a.id, step, rep.error_message());
+      } else {
+        t.linear().x(rep.speed_mps());
+        t.angular().z(rep.dheading_rad() / kDt);
+      }
+      if (!cmd.write(t)) throw Error("cannot publish " + cmd_topic(a.id));
     }
-    ActRequest rq;
-    policy::to_wire(s, static_cast<std::uint32_t>(a.id), "", rq);
-    ActReply rep;
-    if (!client.call(rq, rep, a.timeout_s)) throw Error(fmt::format("the policy server did not answer step {}", step));
-    Twist t;
-    if (policy::refused(static_cast<policy::Status>(rep.error_code()))) {
-      spdlog::warn("robot {} step {}: request refused: {} (stopping in place)", a.id, step, rep.error_message());
-    } else {
-      t.linear().x(rep.speed_mps());
-      t.angular().z(rep.dheading_rad() / kDt);
-    }
-    if (!cmd.write(t)) throw Error("cannot publish " + cmd_topic(a.id));
-  }
-  return 0;
+    return 0;
+  });
 }
 
 void run_world(const RobotsArgs& a, int domain) {
@@ -348,19 +353,22 @@ void run_world(const RobotsArgs& a, int domain) {
     transport::Participant p({domain}, "casrl-robots-world");
     RemoteRobots robots(p, n, a.timeout_s, stop);
     TeardownArm arm_teardown(teardown);
-    if (!robots.wait_connected(a.connect_timeout_s)) {
-      throw Error(fmt::format("the robot processes did not connect within {:.0f} s (see robots-*.log)",
-                              a.connect_timeout_s));
-    }
-    spdlog::info("{} robots connected on DDS domain {}; running {}", n, domain, a.scenario);
-    eval::Trajectory traj;
-    const eval::CaseRecord rec = eval::run_case(tc, robots, eval::Protocol::kTable1, &traj);
-    eval::SvgOptions so;
-    so.title = robot_title(a.scenario, a.policy);
-    const fs::path path = fs::path(a.svg_dir) / fmt::format("robots_{}_{}.svg", a.scenario, policy_file_label(a.policy));
-    write_file_atomic(path, eval::render_case_svg(traj, rec, so));
-    fmt::print("{} with {} robot processes under {}: {} after {} steps ({:.1f} s); drawing {}\n", a.scenario, n,
-               a.policy, rec.outcome(), rec.steps, rec.steps * kDt, path.string());
+    report_errors_now([&] {
+      if (!robots.wait_connected(a.connect_timeout_s)) {
+        throw Error(fmt::format("the robot processes did not connect within {:.0f} s (see robots-*.log)",
+                                a.connect_timeout_s));
+      }
+      spdlog::info("{} robots connected on DDS domain {}; running {}", n, domain, a.scenario);
+      eval::Trajectory traj;
+      const eval::CaseRecord rec = eval::run_case(tc, robots, eval::Protocol::kTable1, &traj);
+      eval::SvgOptions so;
+      so.title = robot_title(a.scenario, a.policy);
+      const fs::path path =
+          fs::path(a.svg_dir) / fmt::format("robots_{}_{}.svg", a.scenario, policy_file_label(a.policy));
+      write_file_atomic(path, eval::render_case_svg(traj, rec, so));
+      fmt::print("{} with {} robot processes under {}: {} after {} steps ({:.1f} s); drawing {}\n", a.scenario, n,
+                 a.policy, rec.outcome(), rec.steps, rec.steps * kDt, path.string());
+    });
   } catch (...) {
     stop_all();
     throw;
