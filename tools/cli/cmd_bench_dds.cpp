@@ -21,6 +21,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/signals.h"
+#include "core/teardown_deadline.h"
 #include "core/subprocess.h"
 #include "rl/learner_core.h"
 #include "snn/net.h"
@@ -360,9 +361,12 @@ void bench_dds(const DdsBenchArgs& a) {
   }
 }
 
+void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop);
+
 void bench_peer(const DdsBenchArgs& a) {
   std::atomic<bool>& stop = install_stop_handlers();
   if (!a.secure.empty()) transport::set_process_security(a.secure, "worker-" + std::to_string(a.id));
+  TeardownDeadline teardown("casrl bench dds (peer)");  // the benchmark waits on its peers: their teardown is bounded
   transport::Participant participant({a.domain}, "casrl-bench-peer");
   const config::TrainConfig cfg = config::preset(a.preset);
   const std::uint64_t net = rl::net_hash(cfg);
@@ -382,6 +386,7 @@ void bench_peer(const DdsBenchArgs& a) {
                                                     }
                                                     std::fflush(stdout);
                                                   });
+    TeardownArm arm_teardown(teardown);
     while (!stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
     return;
   }
@@ -392,10 +397,16 @@ void bench_peer(const DdsBenchArgs& a) {
   po.net_hash = net;
   po.batch_bytes = a.batch_kib * 1024;
   transport::TrajectoryPublisher pub(participant, po);
+  TeardownArm arm_teardown(teardown);
+  report_errors_now([&] { run_traj_peer(a, pub, stop); });
+}
+
+// The trajectory peer's work: paced segments to the benchmark's reader, then its counters on stdout.
+void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop) {
   if (!transport::wait_until([&] { return pub.matched() >= 1; }, 60, &stop)) throw Error("no reader matched");
   // A realistic segment: 32 steps with 3 observed others each.
   rl::Segment seg;
-  seg.worker_id = po.worker_id;
+  seg.worker_id = static_cast<std::uint32_t>(a.id);
   for (int i = 0; i < 32; ++i) {
     rl::Transition t;
     t.host = {0.5f, 0.1f, 0.2f, 0.3f};
