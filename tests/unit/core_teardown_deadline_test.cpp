@@ -96,8 +96,11 @@ TEST_CASE("a deadline never armed does nothing", "[core]") {
 namespace {
 
 // A tool's scope as the tools write it: the deadline, an entity whose destruction blocks, the arm after it; left
-// normally or by an exception. Either way the deadline must end the process while the entity is destroyed.
-[[noreturn]] void tool_scope_with_blocked_entity(bool throws) {
+// normally, by an exception, or by an error its work reported (report_errors_now). Whichever way, the deadline must
+// end the process while the entity is destroyed.
+enum class Leave { kNormally, kByException, kByReportedError };
+
+[[noreturn]] void tool_scope_with_blocked_entity(Leave how) {
   struct BlockedEntity {
     ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
   };
@@ -105,9 +108,12 @@ namespace {
     casrl::TeardownDeadline d("tool");
     BlockedEntity entity;
     casrl::TeardownArm arm(d, 0.2);
-    if (throws) throw std::runtime_error("the tool's work failed");
-  } catch (const std::runtime_error&) {
-    ::_exit(9);  // not reached
+    if (how == Leave::kByException) throw std::runtime_error("the tool's work failed");
+    if (how == Leave::kByReportedError) {
+      casrl::report_errors_now([] { throw casrl::InputError("checkpoint run/x.ckpt: bad checksum"); });
+    }
+  } catch (...) {
+    ::_exit(9);  // not reached: the entity never finishes going
   }
   ::_exit(8);  // not reached
 }
@@ -117,7 +123,8 @@ namespace {
 TEST_CASE("a tool's scope left normally or by an exception arms its deadline with the success or failure code",
           "[core]") {
   const bool throws = GENERATE(false, true);
-  const ChildResult r = run_child([throws] { tool_scope_with_blocked_entity(throws); });
+  const ChildResult r = run_child(
+      [throws] { tool_scope_with_blocked_entity(throws ? Leave::kByException : Leave::kNormally); });
   CHECK(r.exit_code == (throws ? casrl::kExitFailure : casrl::kExitOk));
   CHECK(r.took_s >= 0.2);
   CHECK(r.took_s < 30);
@@ -152,18 +159,7 @@ TEST_CASE("a tool's error is logged before its entities are destroyed, and a hun
   std::filesystem::remove(log);
   const ChildResult r = run_child([&log] {
     spdlog::set_default_logger(spdlog::basic_logger_mt("child", log.string(), true));
-    struct BlockedEntity {
-      ~BlockedEntity() { std::this_thread::sleep_for(std::chrono::seconds(60)); }
-    };
-    try {
-      casrl::TeardownDeadline d("tool");
-      BlockedEntity entity;
-      casrl::TeardownArm arm(d, 0.2);
-      casrl::report_errors_now([] { throw casrl::InputError("checkpoint run/x.ckpt: bad checksum"); });
-    } catch (...) {
-      ::_exit(9);  // not reached: the entity never finishes going
-    }
-    ::_exit(8);
+    tool_scope_with_blocked_entity(Leave::kByReportedError);
   });
   std::ifstream in(log);
   std::stringstream text;
