@@ -21,8 +21,8 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/signals.h"
-#include "core/teardown_deadline.h"
 #include "core/subprocess.h"
+#include "core/teardown_deadline.h"
 #include "rl/learner_core.h"
 #include "snn/net.h"
 #include "transport/channels.h"
@@ -361,7 +361,38 @@ void bench_dds(const DdsBenchArgs& a) {
   }
 }
 
-void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop);
+// The trajectory peer's work: paced segments to the benchmark's reader, then its counters on stdout.
+void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop) {
+  if (!transport::wait_until([&] { return pub.matched() >= 1; }, 60, &stop)) throw Error("no reader matched");
+  // A realistic segment: 32 steps with 3 observed others each.
+  rl::Segment seg;
+  seg.worker_id = static_cast<std::uint32_t>(a.id);
+  for (int i = 0; i < 32; ++i) {
+    rl::Transition t;
+    t.host = {0.5f, 0.1f, 0.2f, 0.3f};
+    t.n = 3;
+    t.other.assign(21, 0.25f);
+    t.action = i % 11;
+    seg.steps.push_back(t);
+  }
+  const auto t0 = Clock::now();
+  std::uint64_t pushed = 0;
+  while (!stop.load()) {
+    const double el = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (el >= a.seconds) break;
+    if (a.rate > 0 && static_cast<double>(pushed) > a.rate * el) {  // paced: transitions per second
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+      continue;
+    }
+    rl::Segment s = seg;
+    pub.push(std::move(s));
+    pushed += seg.steps.size();
+  }
+  pub.flush();
+  pub.wait_acked(10);
+  fmt::print("sent transitions={} batches={} write_failures={}\n", pub.transitions_sent(), pub.batches_sent(),
+             pub.write_failures());
+}
 
 void bench_peer(const DdsBenchArgs& a) {
   std::atomic<bool>& stop = install_stop_handlers();
@@ -399,39 +430,6 @@ void bench_peer(const DdsBenchArgs& a) {
   transport::TrajectoryPublisher pub(participant, po);
   TeardownArm arm_teardown(teardown);
   report_errors_now([&] { run_traj_peer(a, pub, stop); });
-}
-
-// The trajectory peer's work: paced segments to the benchmark's reader, then its counters on stdout.
-void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop) {
-  if (!transport::wait_until([&] { return pub.matched() >= 1; }, 60, &stop)) throw Error("no reader matched");
-  // A realistic segment: 32 steps with 3 observed others each.
-  rl::Segment seg;
-  seg.worker_id = static_cast<std::uint32_t>(a.id);
-  for (int i = 0; i < 32; ++i) {
-    rl::Transition t;
-    t.host = {0.5f, 0.1f, 0.2f, 0.3f};
-    t.n = 3;
-    t.other.assign(21, 0.25f);
-    t.action = i % 11;
-    seg.steps.push_back(t);
-  }
-  const auto t0 = Clock::now();
-  std::uint64_t pushed = 0;
-  while (!stop.load()) {
-    const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-    if (el >= a.seconds) break;
-    if (a.rate > 0 && static_cast<double>(pushed) > a.rate * el) {  // paced: transitions per second
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-      continue;
-    }
-    rl::Segment s = seg;
-    pub.push(std::move(s));
-    pushed += seg.steps.size();
-  }
-  pub.flush();
-  pub.wait_acked(10);
-  fmt::print("sent transitions={} batches={} write_failures={}\n", pub.transitions_sent(), pub.batches_sent(),
-             pub.write_failures());
 }
 
 }  // namespace
