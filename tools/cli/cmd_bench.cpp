@@ -91,12 +91,23 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--updates", dds->updates, "fleet: updates per configuration")->capture_default_str();
   sub->add_option("--workers", dds->workers, "fleet: worker counts; dds: trajectory publisher counts")
       ->delimiter(',')
+      ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  sub->add_option("--peers", dds->peers, "dds: weight subscriber processes")->capture_default_str();
-  sub->add_option("--versions", dds->versions, "dds: weight versions published")->capture_default_str();
-  sub->add_option("--seconds", dds->seconds, "dds: trajectory run length")->capture_default_str();
-  sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")->capture_default_str();
-  sub->add_option("--rate", dds->rate, "dds: transitions/s per trajectory publisher (0: flat out)")->capture_default_str();
+  sub->add_option("--peers", dds->peers, "dds: weight subscriber processes")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--versions", dds->versions, "dds: weight versions published")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--seconds", dds->seconds, "dds: trajectory run length")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--rate", dds->rate, "dds: transitions/s per trajectory publisher (0: flat out)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   sub->add_option("--domain", dds->domain, "fleet/dds: DDS domain of the benchmark processes")->capture_default_str();
   sub->add_option("--out", dds->out_dir, "fleet: folder for the runs and logs (default: a temporary folder)");
   sub->add_option("--secure", dds->secure,

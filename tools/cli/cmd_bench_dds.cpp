@@ -179,40 +179,34 @@ double percentile(std::vector<double> v, double q) {
   return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
 }
 
-// One pass of the weights + trajectories benchmark; `secured`: every participant with the fleet's credentials
-// in a.secure (this process as the learner, peer i as worker-i).
-DdsResult bench_dds_once(const DdsBenchArgs& a, bool secured) {
-  DdsResult res;
-  const int domain = a.domain;
-  const fs::path dir = fs::temp_directory_path() / ("casrl-bench-dds-" + std::to_string(getpid()));
-  fs::remove_all(dir);
-  ensure_writable_dir(dir);
-  transport::DdsOptions dopt(domain);
+// What every pass shares: where the peers log, how they join (credentials), and the weights' schema.
+struct DdsPass {
+  const DdsBenchArgs& a;
+  transport::Participant& participant;
+  fs::path dir;
   std::vector<std::string> peer_sec;
-  if (secured) {
-    dopt.security = transport::DdsSecurity{security::identity_files(a.secure, "learner")};
-    peer_sec = {"--secure", fs::absolute(a.secure).string()};
-  }
-  const char* mode = secured ? "[secured] " : "";
-  transport::Participant participant(dopt, "casrl-bench");
+  const char* mode;
+  std::uint64_t net;
+};
 
-  // Weights: P peers (separate processes) each decode every version as a worker does.
+// Weights: P peers (separate processes) each decode every version as a worker does. Each phase bounds the teardown
+// of its own entities (core/teardown_deadline.h): a blocked deletion would otherwise hang the benchmark.
+void bench_weights(const DdsPass& pass, DdsResult& res) {
+  const DdsBenchArgs& a = pass.a;
+  const fs::path& dir = pass.dir;
+  const int domain = a.domain;
   const rl::Weights w = preset_weights(a.preset);
-  const config::TrainConfig cfg = config::preset(a.preset);
-  const std::uint64_t net = rl::net_hash(cfg);
   const std::size_t bytes = (w.actor.count() + w.critic.count()) * sizeof(float);
-  {
-    transport::WeightPublisher pub(participant, 1, net, 0);
-    std::vector<std::unique_ptr<Subprocess>> peers;
+  TeardownDeadline teardown("casrl bench dds (weights)");
+  std::vector<std::unique_ptr<Subprocess>> peers;  // stopped after the publisher is gone
+  transport::WeightPublisher pub(pass.participant, 1, pass.net, 0);
+  TeardownArm arm_teardown(teardown);
+  report_errors_now([&] {
     for (int i = 0; i < a.peers; ++i) {
-      peers.push_back(std::make_unique<Subprocess>(
-          [&] {
-            std::vector<std::string> v{self_exe(), "bench", "dds-peer", "--role", "weights", "--preset", a.preset,
-                                       "--domain", std::to_string(domain), "--id", std::to_string(i + 1)};
-            v.insert(v.end(), peer_sec.begin(), peer_sec.end());
-            return v;
-          }(),
-          dir / fmt::format("weights-peer{}.log", i)));
+      std::vector<std::string> v{self_exe(), "bench", "dds-peer", "--role", "weights", "--preset", a.preset,
+                                 "--domain", std::to_string(domain), "--id", std::to_string(i + 1)};
+      v.insert(v.end(), pass.peer_sec.begin(), pass.peer_sec.end());
+      peers.push_back(std::make_unique<Subprocess>(v, dir / fmt::format("weights-peer{}.log", i)));
     }
     if (!transport::wait_until([&] { return pub.matched() >= a.peers; }, 60)) {
       throw Error("weight peers did not match within 60 s");
@@ -253,44 +247,52 @@ DdsResult bench_dds_once(const DdsBenchArgs& a, bool secured) {
     res.ack_ms = median(ack_ms);
     res.decoded_ms = median(dec);
     fmt::print("{}weights broadcast: preset {} ({:.2f} MiB), {} peer processes, {} versions (median; v0 = warm-up)\n",
-               mode, a.preset, static_cast<double>(bytes) / (1024.0 * 1024.0), a.peers, a.versions);
+               pass.mode, a.preset, static_cast<double>(bytes) / (1024.0 * 1024.0), a.peers, a.versions);
     fmt::print("  write -> every peer acknowledged   {:8.2f} ms  ({:.1f}x memcpy)\n", median(ack_ms),
                median(ack_ms) / memcpy_ms);
     fmt::print("  write -> decoded in the slowest peer {:6.2f} ms  ({:.1f}x memcpy; {} of {} versions seen)\n",
                median(dec), median(dec) / memcpy_ms, dec.size(), a.versions);
     fmt::print("  memcpy of the same bytes            {:8.3f} ms\n", memcpy_ms);
-  }
+  });
+}
 
-  // Trajectories: K publisher processes flat out into one learner-style reader (validate + decode every batch).
-  for (int k : a.workers) {
-    std::mutex mu;
-    std::uint64_t batches = 0, transitions = 0, bytes_in = 0, rejected = 0;
-    Clock::time_point first{}, last{};
-    std::vector<double> latency_ms;
-    transport::DecodeLimits lim;
-    lim.net_hash = net;
-    lim.num_actions = 11;
-    transport::Reader<wire::TrajectoryBatch> reader(participant, transport::Topic::kTrajectories,
-                                                    [&](wire::TrajectoryBatch& b) {
-                                                      const auto r = transport::decode_batch(b, lim);
-                                                      std::lock_guard<std::mutex> lock(mu);
-                                                      const auto now = Clock::now();
-                                                      if (batches == 0) first = now;
-                                                      last = now;
-                                                      ++batches;
-                                                      rejected += r.reject == transport::Reject::kNone ? 0 : 1;
-                                                      transitions += static_cast<std::uint64_t>(r.transitions);
-                                                      bytes_in += transport::batch_payload_bytes(b);
-                                                      latency_ms.push_back(
-                                                          static_cast<double>(transport::monotonic_ns() - b.send_time_ns()) / 1e6);
-                                                    });
+// Trajectories: K publisher processes flat out (or paced) into one learner-style reader (validate + decode every
+// batch).
+void bench_trajectories(const DdsPass& pass, int k, DdsResult& res) {
+  const DdsBenchArgs& a = pass.a;
+  const fs::path& dir = pass.dir;
+  const int domain = a.domain;
+  std::mutex mu;
+  std::uint64_t batches = 0, transitions = 0, bytes_in = 0, rejected = 0;
+  Clock::time_point first{}, last{};
+  std::vector<double> latency_ms;
+  transport::DecodeLimits lim;
+  lim.net_hash = pass.net;
+  lim.num_actions = 11;
+  TeardownDeadline teardown("casrl bench dds (trajectories)");
+  transport::Reader<wire::TrajectoryBatch> reader(pass.participant, transport::Topic::kTrajectories,
+                                                  [&](wire::TrajectoryBatch& b) {
+                                                    const auto r = transport::decode_batch(b, lim);
+                                                    std::lock_guard<std::mutex> lock(mu);
+                                                    const auto now = Clock::now();
+                                                    if (batches == 0) first = now;
+                                                    last = now;
+                                                    ++batches;
+                                                    rejected += r.reject == transport::Reject::kNone ? 0 : 1;
+                                                    transitions += static_cast<std::uint64_t>(r.transitions);
+                                                    bytes_in += transport::batch_payload_bytes(b);
+                                                    latency_ms.push_back(
+                                                        static_cast<double>(transport::monotonic_ns() - b.send_time_ns()) / 1e6);
+                                                  });
+  TeardownArm arm_teardown(teardown);
+  report_errors_now([&] {
     std::vector<std::unique_ptr<Subprocess>> pubs;
     for (int i = 0; i < k; ++i) {
       std::vector<std::string> v{self_exe(), "bench", "dds-peer", "--role", "traj", "--preset", a.preset, "--domain",
                                  std::to_string(domain), "--seconds", fmt::format("{}", a.seconds), "--id",
                                  std::to_string(i + 1), "--rate", fmt::format("{}", a.rate), "--batch-kib",
                                  std::to_string(a.batch_kib)};
-      v.insert(v.end(), peer_sec.begin(), peer_sec.end());
+      v.insert(v.end(), pass.peer_sec.begin(), pass.peer_sec.end());
       pubs.push_back(std::make_unique<Subprocess>(v, dir / fmt::format("traj{}-peer{}.log", k, i)));
     }
     std::uint64_t sent = 0;
@@ -313,10 +315,33 @@ DdsResult bench_dds_once(const DdsBenchArgs& a, bool secured) {
     fmt::print("{}trajectories: {} publisher process(es), {} KiB batches, {}, {:.0f} s: {:.0f} transitions/s, {:.0f} MB/s, "
                "{:.0f} batches/s into one validating reader; received {:.1f}% of sent, {} rejected; batch latency "
                "p50 {:.2f} ms p99 {:.2f} ms\n",
-               mode, k, a.batch_kib, a.rate > 0 ? fmt::format("paced {:.0f} transitions/s each", a.rate) : "flat out", a.seconds, static_cast<double>(transitions) / el, static_cast<double>(bytes_in) / el / 1e6,
+               pass.mode, k, a.batch_kib, a.rate > 0 ? fmt::format("paced {:.0f} transitions/s each", a.rate) : "flat out", a.seconds, static_cast<double>(transitions) / el, static_cast<double>(bytes_in) / el / 1e6,
                static_cast<double>(batches) / el, sent ? 100.0 * static_cast<double>(transitions) / static_cast<double>(sent) : 0.0,
                rejected, res.traj_p50_ms[k], res.traj_p99_ms[k]);
+  });
+}
+
+// One pass of the weights + trajectories benchmark; `secured`: every participant with the fleet's credentials
+// in a.secure (this process as the learner, peer i as worker-i).
+DdsResult bench_dds_once(const DdsBenchArgs& a, bool secured) {
+  DdsResult res;
+  const fs::path dir = fs::temp_directory_path() / ("casrl-bench-dds-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  ensure_writable_dir(dir);
+  transport::DdsOptions dopt(a.domain);
+  std::vector<std::string> peer_sec;
+  if (secured) {
+    dopt.security = transport::DdsSecurity{security::identity_files(a.secure, "learner")};
+    peer_sec = {"--secure", fs::absolute(a.secure).string()};
   }
+  TeardownDeadline teardown("casrl bench dds");
+  transport::Participant participant(dopt, "casrl-bench");
+  TeardownArm arm_teardown(teardown);
+  report_errors_now([&] {
+    const DdsPass pass{a, participant, dir, peer_sec, secured ? "[secured] " : "", rl::net_hash(config::preset(a.preset))};
+    bench_weights(pass, res);
+    for (int k : a.workers) bench_trajectories(pass, k, res);
+  });
   fs::remove_all(dir);
   return res;
 }

@@ -1,0 +1,52 @@
+// `casrl bench dds` end to end: the learner-side process, its weight peers and its trajectory peers over DDS on
+// this machine (short runs: the benchmark's machinery and its accounting, not its numbers, are under test).
+#include <catch2/catch.hpp>
+
+#include <string>
+
+#include "../support/cli.h"
+#include "../support/fleet.h"
+
+namespace {
+
+using casrl::testing::run_cli;
+
+std::size_t count(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t pos = text.find(what); pos != std::string::npos; pos = text.find(what, pos + what.size())) ++n;
+  return n;
+}
+
+const std::string kDomain = std::to_string(casrl::testing::domain_base() + 41);
+
+}  // namespace
+
+TEST_CASE("bench dds decodes every weight version in every peer and receives every paced trajectory",
+          "[cli][bench][dds]") {
+  // Paced well below loopback capacity, so every transition sent must arrive (flat out, the reader may drop).
+  const auto r = run_cli("bench dds --peers 2 --versions 3 --seconds 1 --workers 1,2 --rate 20000 --batch-kib 16 "
+                         "--domain " + kDomain);
+  INFO(r.output);
+  REQUIRE(r.code == 0);
+  CHECK(count(r.output, "weights broadcast: preset cpu (0.63 MiB), 2 peer processes, 3 versions") == 1);
+  CHECK(count(r.output, "3 of 3 versions seen") == 1);
+  CHECK(count(r.output, "trajectories: 1 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
+  CHECK(count(r.output, "trajectories: 2 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
+  CHECK(count(r.output, "received 100.0% of sent, 0 rejected") == 2);
+}
+
+TEST_CASE("bench dds rejects a bad preset or count with one message and a usage code", "[cli][bench][dds]") {
+  // The preset is first needed inside the benchmark's DDS scope: its error is logged there, once.
+  const auto preset = run_cli("bench dds --preset bogus --peers 1 --domain " + kDomain);
+  INFO(preset.output);
+  CHECK(preset.code == 2);
+  CHECK(count(preset.output, "unknown preset 'bogus'") == 1);
+  for (const std::string bad : {"--peers 0", "--versions 0", "--seconds 0", "--workers 1,0", "--rate -1",
+                                "--batch-kib 0"}) {
+    const auto r = run_cli("bench dds " + bad + " --domain " + kDomain);
+    INFO(bad << ": " << r.output);
+    CHECK(r.code == 2);
+    CHECK(r.output.find(bad.substr(0, bad.find(' '))) != std::string::npos);
+    CHECK(r.output.find("weights broadcast") == std::string::npos);
+  }
+}
