@@ -17,6 +17,16 @@ std::size_t count(const std::string& text, const std::string& what) {
   return n;
 }
 
+// The delivered transitions/s that `bench dds` printed for k trajectory publishers; 0 when absent.
+double delivered_per_s(const std::string& output, int k) {
+  const std::string head = "trajectories: " + std::to_string(k) + " publisher process(es)";
+  const auto line = output.find(head);
+  if (line == std::string::npos) return 0;
+  const auto rate = output.find(" s: ", line);  // "..., 1 s: 40215 transitions/s, ..."
+  if (rate == std::string::npos || rate > output.find('\n', line)) return 0;
+  return std::stod(output.substr(rate + 4));
+}
+
 const std::string kDomain = std::to_string(casrl::testing::domain_base() + 41);
 
 }  // namespace
@@ -33,6 +43,12 @@ TEST_CASE("bench dds decodes every weight version in every peer and receives eve
   CHECK(count(r.output, "trajectories: 1 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
   CHECK(count(r.output, "trajectories: 2 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
   CHECK(count(r.output, "received 100.0% of sent, 0 rejected") == 2);
+  // The publishers send together: two paced at 20,000/s deliver ~40,000/s, not one's rate spread over a
+  // staggered span (~21,000/s before the common start). Under ThreadSanitizer discovery may outlast the margin.
+  if (casrl::testing::kSlowdown == 1) {
+    CHECK(r.output.find("matched after the common start") == std::string::npos);
+    CHECK(delivered_per_s(r.output, 2) > 1.5 * 20000);
+  }
 }
 
 TEST_CASE("bench dds rejects a bad preset or count with one message and a usage code", "[cli][bench][dds]") {

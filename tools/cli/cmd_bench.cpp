@@ -118,6 +118,7 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--commit", dds->commit, "train: commit to compare against, built in a temporary folder");
   sub->add_option("--role", dds->role, "dds-peer (internal): weights | traj");
   sub->add_option("--id", dds->id, "dds-peer (internal): publisher id");
+  sub->add_option("--start-ns", dds->start_ns, "dds-peer (internal): monotonic clock time of the common start");
   sub->add_option("--reps", args->reps, "Repetitions (median reported)")->capture_default_str();
   sub->add_option("--fleet-reps", dds->reps, "fleet/train: interleaved repetitions")->capture_default_str();
   sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")->capture_default_str();

@@ -256,6 +256,8 @@ void bench_weights(const DdsPass& pass, DdsResult& res) {
   });
 }
 
+constexpr double kTrajStartMargin_s = 3.0;  // from launching the trajectory peers to their common start
+
 // Trajectories: K publisher processes flat out (or paced) into one learner-style reader (validate + decode every
 // batch).
 void bench_trajectories(const DdsPass& pass, int k, DdsResult& res) {
@@ -286,16 +288,20 @@ void bench_trajectories(const DdsPass& pass, int k, DdsResult& res) {
                                                   });
   TeardownArm arm_teardown(teardown);
   report_errors_now([&] {
+    // The publishers start sending together, once all have matched (process start and discovery take ~1 s
+    // each): staggered, the aggregate rate would be spread over a longer span than they send together.
+    const std::int64_t start_ns = transport::monotonic_ns() + static_cast<std::int64_t>(kTrajStartMargin_s * 1e9);
     std::vector<std::unique_ptr<Subprocess>> pubs;
     for (int i = 0; i < k; ++i) {
       std::vector<std::string> v{self_exe(), "bench", "dds-peer", "--role", "traj", "--preset", a.preset, "--domain",
                                  std::to_string(domain), "--seconds", fmt::format("{}", a.seconds), "--id",
                                  std::to_string(i + 1), "--rate", fmt::format("{}", a.rate), "--batch-kib",
-                                 std::to_string(a.batch_kib)};
+                                 std::to_string(a.batch_kib), "--start-ns", std::to_string(start_ns)};
       v.insert(v.end(), pass.peer_sec.begin(), pass.peer_sec.end());
       pubs.push_back(std::make_unique<Subprocess>(v, dir / fmt::format("traj{}-peer{}.log", k, i)));
     }
     std::uint64_t sent = 0;
+    int late = 0;
     for (int i = 0; i < k; ++i) {
       const auto st = pubs[static_cast<std::size_t>(i)]->wait(a.seconds + 120);
       if (!st || !exited_ok(*st)) throw Error("trajectory peer failed; see its log in " + dir.string());
@@ -304,7 +310,13 @@ void bench_trajectories(const DdsPass& pass, int k, DdsResult& res) {
         unsigned long long s = 0;
         const auto pos = line.find("sent transitions=");
         if (pos != std::string::npos && std::sscanf(line.c_str() + pos, "sent transitions=%llu", &s) == 1) sent += s;
+        if (line.find("started late") != std::string::npos) ++late;
       }
+    }
+    if (late > 0) {
+      spdlog::warn("{} of {} trajectory peers matched after the common start ({:.0f} s margin): the rate below spans "
+                   "a staggered start",
+                   late, k, kTrajStartMargin_s);
     }
     transport::wait_until([&] { std::lock_guard<std::mutex> lock(mu); return transitions >= sent; }, 5);
     std::lock_guard<std::mutex> lock(mu);
@@ -389,6 +401,12 @@ void bench_dds(const DdsBenchArgs& a) {
 // The trajectory peer's work: paced segments to the benchmark's reader, then its counters on stdout.
 void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, const std::atomic<bool>& stop) {
   if (!transport::wait_until([&] { return pub.matched() >= 1; }, 60, &stop)) throw Error("no reader matched");
+  const std::int64_t late_ns = transport::monotonic_ns() - a.start_ns;
+  if (a.start_ns > 0 && late_ns > 0) {
+    fmt::print("started late by {:.0f} ms\n", static_cast<double>(late_ns) / 1e6);
+  } else {
+    transport::wait_until([&] { return transport::monotonic_ns() >= a.start_ns; }, 60, &stop);
+  }
   // A realistic segment: 32 steps with 3 observed others each.
   rl::Segment seg;
   seg.worker_id = static_cast<std::uint32_t>(a.id);

@@ -46,6 +46,7 @@ struct DdsBenchArgs {
   int prefetch = 0;
   int reps = 3;
   double rate = 0;
+  std::int64_t start_ns = 0;  // dds-peer (internal): CLOCK_MONOTONIC time at which every trajectory peer starts
   std::string secure;  // fleet/dds/serve: also measure the DDS-Security fleet (credentials folder), side by side
   std::string baseline;  // train: casrl binary to compare against
   std::string commit;    // train: or a commit of this checkout, built in a temporary folder
