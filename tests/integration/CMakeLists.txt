@@ -13,9 +13,9 @@ if(CASRL_ISA_V4_COPIES)
 endif()
 casrl_add_test(train_selection_test SOURCES train_selection_test.cpp LABELS integration)
 add_dependencies(train_selection_test casrl_cli)
-# `casrl bench dds`: its peer processes over DDS (domain CASRL_TEST_DOMAIN_BASE + 41).
-casrl_add_test(cli_bench_dds_test SOURCES cli_bench_dds_test.cpp LIBS casrl::transport casrl::core LABELS integration LOCK casrl_fleet)
-add_dependencies(cli_bench_dds_test casrl_cli)
+# `casrl bench`: train (two binaries) and dds (its peer processes over DDS, domain CASRL_TEST_DOMAIN_BASE + 41).
+casrl_add_test(cli_bench_test SOURCES cli_bench_test.cpp LIBS casrl::transport casrl::core LABELS integration LOCK casrl_fleet)
+add_dependencies(cli_bench_test casrl_cli)
 casrl_add_test(model_regression_test SOURCES model_regression_test.cpp LIBS casrl::rl casrl::eval LABELS integration)
 # Learner + worker processes over DDS on this machine (fault injection, restarts, scenario commands).
 casrl_add_test(fleet_test SOURCES fleet_test.cpp LIBS casrl::transport casrl::config casrl::core

@@ -205,28 +205,6 @@ TEST_CASE("bad training configuration is rejected naming the key", "[cli][train]
   CHECK(run("train --preset gpu").code == 2);
 }
 
-TEST_CASE("bench train runs both binaries alternately and prints their samples per second ratio", "[cli][bench]") {
-  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_bench_train_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  // This build against itself: the comparison machinery, not a speed-up, is under test.
-  const Result b = run("bench train --baseline " + kCli + " --preset tiny --updates 6 --fleet-reps 2 --out " +
-                       dir.string());
-  INFO(b.output);
-  REQUIRE(b.code == 0);
-  for (const char* run_dir : {"base-0", "this-0", "base-1", "this-1"}) CHECK(fs::exists(dir / run_dir / "train_log.csv"));
-  CHECK(b.output.find("run 1 baseline") != std::string::npos);
-  CHECK(b.output.find("run 1 this") != std::string::npos);
-  CHECK(b.output.find("ratio (this / baseline, samples/s): ") != std::string::npos);
-
-  const Result neither = run("bench train --preset tiny");
-  CHECK(neither.code != 0);
-  CHECK(neither.output.find("exactly one of --baseline or --commit") != std::string::npos);
-  const Result missing = run("bench train --baseline " + (dir / "no-such-casrl").string() + " --preset tiny");
-  CHECK(missing.code != 0);
-  CHECK(missing.output.find("does not exist") != std::string::npos);
-  fs::remove_all(dir);
-}
-
 TEST_CASE("training runs the AVX-512 copy on CPUs that have it and resumes exactly there", "[cli][train][isa]") {
   const std::string copy = casrl::isa_variant_path(kCli);
   const bool cpu_v4 = casrl::cpu_has_x86_64_v4();

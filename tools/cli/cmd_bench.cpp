@@ -88,7 +88,9 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--preset", dds->preset, "fleet/dds: configuration preset (dds: weights of this preset)")
       ->capture_default_str();
   sub->add_option("--set", dds->overrides, "fleet: configuration override (repeatable)");
-  sub->add_option("--updates", dds->updates, "fleet: updates per configuration")->capture_default_str();
+  sub->add_option("--updates", dds->updates, "fleet: updates per configuration")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   sub->add_option("--workers", dds->workers, "fleet: worker counts; dds: trajectory publisher counts")
       ->delimiter(',')
       ->check(CLI::PositiveNumber)
@@ -119,9 +121,13 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--role", dds->role, "dds-peer (internal): weights | traj");
   sub->add_option("--id", dds->id, "dds-peer (internal): publisher id");
   sub->add_option("--start-ns", dds->start_ns, "dds-peer (internal): monotonic clock time of the common start");
-  sub->add_option("--reps", args->reps, "Repetitions (median reported)")->capture_default_str();
-  sub->add_option("--fleet-reps", dds->reps, "fleet/train: interleaved repetitions")->capture_default_str();
-  sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")->capture_default_str();
+  sub->add_option("--reps", args->reps, "Repetitions (median reported)")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--fleet-reps", dds->reps, "fleet/train: interleaved repetitions")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   sub->add_option("--agents", args->agents, "Agent counts")->capture_default_str();
   auto robots = std::make_shared<std::string>("1,4,32,128");
   auto window_us = std::make_shared<double>(200);

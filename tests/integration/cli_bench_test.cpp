@@ -1,7 +1,11 @@
-// `casrl bench dds` end to end: the learner-side process, its weight peers and its trajectory peers over DDS on
-// this machine (short runs: the benchmark's machinery and its accounting, not its numbers, are under test).
+// `casrl bench` end to end: `train` (two binaries alternately) and `dds` (the learner-side process, its weight peers
+// and its trajectory peers over DDS on this machine), with bad options. Short runs: the benchmarks' machinery and
+// accounting, not their numbers, are under test.
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
+#include <filesystem>
 #include <string>
 
 #include "../support/cli.h"
@@ -9,7 +13,11 @@
 
 namespace {
 
+namespace fs = std::filesystem;
 using casrl::testing::run_cli;
+const std::string& kCli = casrl::testing::cli_path();
+using Result = casrl::testing::CliResult;
+Result run(const std::string& args) { return run_cli(args); }
 
 std::size_t count(const std::string& text, const std::string& what) {
   std::size_t n = 0;
@@ -51,6 +59,17 @@ TEST_CASE("bench dds decodes every weight version in every peer and receives eve
   }
 }
 
+TEST_CASE("bench rejects a repetition, update or time count below its minimum, naming the option", "[cli][bench]") {
+  // Each would otherwise run nothing (or take a median of nothing) and exit 0.
+  for (const std::string bad : {"sim --reps 0", "sim --min-seconds 0", "train --fleet-reps 0", "fleet --updates 0"}) {
+    const auto r = run_cli("bench " + bad);
+    INFO(bad << ": " << r.output);
+    CHECK(r.code == 2);
+    const std::string option = bad.substr(bad.find("--"), bad.rfind(' ') - bad.find("--"));
+    CHECK(r.output.find(option) != std::string::npos);
+  }
+}
+
 TEST_CASE("bench dds rejects a bad preset or count with one message and a usage code", "[cli][bench][dds]") {
   // The preset is first needed inside the benchmark's DDS scope: its error is logged there, once.
   const auto preset = run_cli("bench dds --preset bogus --peers 1 --domain " + kDomain);
@@ -65,4 +84,26 @@ TEST_CASE("bench dds rejects a bad preset or count with one message and a usage 
     CHECK(r.output.find(bad.substr(0, bad.find(' '))) != std::string::npos);
     CHECK(r.output.find("weights broadcast") == std::string::npos);
   }
+}
+
+TEST_CASE("bench train runs both binaries alternately and prints their samples per second ratio", "[cli][bench]") {
+  const fs::path dir = fs::temp_directory_path() / ("casrl_cli_bench_train_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  // This build against itself: the comparison machinery, not a speed-up, is under test.
+  const Result b = run("bench train --baseline " + kCli + " --preset tiny --updates 6 --fleet-reps 2 --out " +
+                       dir.string());
+  INFO(b.output);
+  REQUIRE(b.code == 0);
+  for (const char* run_dir : {"base-0", "this-0", "base-1", "this-1"}) CHECK(fs::exists(dir / run_dir / "train_log.csv"));
+  CHECK(b.output.find("run 1 baseline") != std::string::npos);
+  CHECK(b.output.find("run 1 this") != std::string::npos);
+  CHECK(b.output.find("ratio (this / baseline, samples/s): ") != std::string::npos);
+
+  const Result neither = run("bench train --preset tiny");
+  CHECK(neither.code != 0);
+  CHECK(neither.output.find("exactly one of --baseline or --commit") != std::string::npos);
+  const Result missing = run("bench train --baseline " + (dir / "no-such-casrl").string() + " --preset tiny");
+  CHECK(missing.code != 0);
+  CHECK(missing.output.find("does not exist") != std::string::npos);
+  fs::remove_all(dir);
 }
