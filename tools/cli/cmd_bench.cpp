@@ -77,6 +77,9 @@ void run_bench(const BenchArgs& a) {
   }
 }
 
+// A count or length that must be positive (zero would run nothing and exit 0), its default shown in --help.
+CLI::Option* positive(CLI::Option* option) { return option->check(CLI::PositiveNumber)->capture_default_str(); }
+
 }  // namespace
 
 void add_bench_command(CLI::App& app) {
@@ -88,25 +91,13 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--preset", dds->preset, "fleet/dds: configuration preset (dds: weights of this preset)")
       ->capture_default_str();
   sub->add_option("--set", dds->overrides, "fleet: configuration override (repeatable)");
-  sub->add_option("--updates", dds->updates, "fleet: updates per configuration")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--workers", dds->workers, "fleet: worker counts; dds: trajectory publisher counts")
-      ->delimiter(',')
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--peers", dds->peers, "dds: weight subscriber processes")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--versions", dds->versions, "dds: weight versions published")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--seconds", dds->seconds, "dds: trajectory run length")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  positive(sub->add_option("--updates", dds->updates, "fleet: updates per configuration"));
+  positive(sub->add_option("--workers", dds->workers, "fleet: worker counts; dds: trajectory publisher counts")
+               ->delimiter(','));
+  positive(sub->add_option("--peers", dds->peers, "dds: weight subscriber processes"));
+  positive(sub->add_option("--versions", dds->versions, "dds: weight versions published"));
+  positive(sub->add_option("--seconds", dds->seconds, "dds: trajectory run length"));
+  positive(sub->add_option("--batch-kib", dds->batch_kib, "dds: trajectory batch size"));
   sub->add_option("--rate", dds->rate, "dds: transitions/s per trajectory publisher (0: flat out)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
@@ -121,13 +112,9 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--role", dds->role, "dds-peer (internal): weights | traj");
   sub->add_option("--id", dds->id, "dds-peer (internal): publisher id");
   sub->add_option("--start-ns", dds->start_ns, "dds-peer (internal): monotonic clock time of the common start");
-  sub->add_option("--reps", args->reps, "Repetitions (median reported)")->check(CLI::PositiveNumber)->capture_default_str();
-  sub->add_option("--fleet-reps", dds->reps, "fleet/train: interleaved repetitions")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  positive(sub->add_option("--reps", args->reps, "Repetitions (median reported)"));
+  positive(sub->add_option("--fleet-reps", dds->reps, "fleet/train: interleaved repetitions"));
+  positive(sub->add_option("--min-seconds", args->min_seconds, "Minimum time per repetition"));
   sub->add_option("--agents", args->agents, "Agent counts")->capture_default_str();
   auto robots = std::make_shared<std::string>("1,4,32,128");
   auto window_us = std::make_shared<double>(200);
