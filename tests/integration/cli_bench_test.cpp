@@ -16,8 +16,6 @@ namespace {
 namespace fs = std::filesystem;
 using casrl::testing::run_cli;
 const std::string& kCli = casrl::testing::cli_path();
-using Result = casrl::testing::CliResult;
-Result run(const std::string& args) { return run_cli(args); }
 
 std::size_t count(const std::string& text, const std::string& what) {
   std::size_t n = 0;
@@ -90,7 +88,7 @@ TEST_CASE("bench train runs both binaries alternately and prints their samples p
   const fs::path dir = fs::temp_directory_path() / ("casrl_cli_bench_train_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   // This build against itself: the comparison machinery, not a speed-up, is under test.
-  const Result b = run("bench train --baseline " + kCli + " --preset tiny --updates 6 --fleet-reps 2 --out " +
+  const auto b = run_cli("bench train --baseline " + kCli + " --preset tiny --updates 6 --fleet-reps 2 --out " +
                        dir.string());
   INFO(b.output);
   REQUIRE(b.code == 0);
@@ -99,10 +97,10 @@ TEST_CASE("bench train runs both binaries alternately and prints their samples p
   CHECK(b.output.find("run 1 this") != std::string::npos);
   CHECK(b.output.find("ratio (this / baseline, samples/s): ") != std::string::npos);
 
-  const Result neither = run("bench train --preset tiny");
+  const auto neither = run_cli("bench train --preset tiny");
   CHECK(neither.code != 0);
   CHECK(neither.output.find("exactly one of --baseline or --commit") != std::string::npos);
-  const Result missing = run("bench train --baseline " + (dir / "no-such-casrl").string() + " --preset tiny");
+  const auto missing = run_cli("bench train --baseline " + (dir / "no-such-casrl").string() + " --preset tiny");
   CHECK(missing.code != 0);
   CHECK(missing.output.find("does not exist") != std::string::npos);
   fs::remove_all(dir);
