@@ -24,11 +24,12 @@
 #include "core/subprocess.h"
 #include "core/teardown_deadline.h"
 #include "rl/learner_core.h"
+#include "security/pki.h"
+#include "sim/action.h"
 #include "snn/net.h"
 #include "transport/channels.h"
 #include "transport/codec.h"
 #include "transport/dds.h"
-#include "security/pki.h"
 
 namespace casrl::cli {
 
@@ -270,7 +271,7 @@ void bench_trajectories(const DdsPass& pass, int k, DdsResult& res) {
   std::vector<double> latency_ms;
   transport::DecodeLimits lim;
   lim.net_hash = pass.net;
-  lim.num_actions = 11;
+  lim.num_actions = sim::kNumActions;
   TeardownDeadline teardown("casrl bench dds (trajectories)");
   transport::Reader<wire::TrajectoryBatch> reader(pass.participant, transport::Topic::kTrajectories,
                                                   [&](wire::TrajectoryBatch& b) {
@@ -415,7 +416,7 @@ void run_traj_peer(const DdsBenchArgs& a, transport::TrajectoryPublisher& pub, c
     t.host = {0.5f, 0.1f, 0.2f, 0.3f};
     t.n = 3;
     t.other.assign(21, 0.25f);
-    t.action = i % 11;
+    t.action = i % sim::kNumActions;
     seg.steps.push_back(t);
   }
   const auto t0 = Clock::now();
