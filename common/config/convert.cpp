@@ -44,6 +44,7 @@ sim::ScenarioConfig scenario_config(const TrainConfig& cfg, int max_agents) {
   c.min_agents = s.min_agents();
   c.max_agents = max_agents;
   c.agent_count_exponent = s.agent_count_exponent();
+  c.greedy_learning_share = s.greedy_learning_share();
   c.min_speed_mps = s.min_speed_mps();
   c.max_speed_mps = s.max_speed_mps();
   c.min_radius_m = s.min_radius_m();

@@ -146,6 +146,7 @@ void validate(const TrainConfig& c) {
   }
   require_at_least("scenario.min_agents", s.min_agents(), 2);
   require_range("scenario.agent_count_exponent", s.agent_count_exponent(), -4, false, 4, false);
+  require_range("scenario.greedy_learning_share", s.greedy_learning_share(), 0, false, 1, false);
   require_range("scenario.p_swap", s.p_swap(), 0, false, 1, false);
   require_range("scenario.p_circle", s.p_circle(), 0, false, 1, false);
   require_range("scenario.p_swap + scenario.p_circle", s.p_swap() + s.p_circle(), 0, false, 1, false);

@@ -67,7 +67,7 @@ RolloutCore::RolloutCore(const RolloutConfig& cfg, snn::ActorNet<float>& actor, 
   if (cfg_.num_envs < 1) throw UsageError("rollout needs at least one environment");
   envs_.reserve(static_cast<std::size_t>(cfg_.num_envs));
   for (int e = 0; e < cfg_.num_envs; ++e) {
-    Env env{sim::World(cfg_.world), {}, {}, 0,
+    Env env{sim::World(cfg_.world), {}, false, {}, 0,
             make_stream(cfg_.seed, {cfg_.worker_id, static_cast<std::uint64_t>(e), kActionStream})};
     envs_.push_back(std::move(env));
     reset_env(static_cast<std::size_t>(e));
@@ -89,6 +89,7 @@ void RolloutCore::reset_env(std::size_t e) {
   env.world = sim::World(cfg_.world);
   env.world.reset(sc.agents);
   env.roles = sc.roles;
+  env.greedy_learning = sc.greedy_learning;
   env.buffers.assign(sc.agents.size(), AgentBuffer{});
   ++env.episode;
 }
@@ -109,7 +110,8 @@ void RolloutCore::flush_segment(std::size_t e, std::size_t a, float bootstrap, b
 
 int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_version) {
   // 1. One batched forward over every agent of the shared policy that is not done: learning agents sample and
-  //    are recorded, greedy ones take the arg-max and are not.
+  //    are recorded, greedy ones take the arg-max and are not. In a greedy-learning episode the learning agents
+  //    take the arg-max too and are recorded with its log-probability.
   batch_.clear();
   who_.clear();
   reused_.clear();
@@ -160,7 +162,8 @@ int RolloutCore::step(ExperienceSink& sink, double omega_g, std::int64_t policy_
         actions[e][i] = sim::action_from_id(snn::argmax(&logits_[r * static_cast<std::size_t>(k)], k), v_pref);
         continue;
       }
-      const int a = snn::sample_categorical(&probs[r * static_cast<std::size_t>(k)], k, env.action_rng);
+      const int a = env.greedy_learning ? snn::argmax(&logits_[r * static_cast<std::size_t>(k)], k)
+                                        : snn::sample_categorical(&probs[r * static_cast<std::size_t>(k)], k, env.action_rng);
       Transition& t = env.buffers[i].steps.back();
       t.action = a;
       t.logp = logp[r * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)];
@@ -304,6 +307,9 @@ std::string RolloutCore::save_state() const {
       }
     }
   }
+  // Appended after the environments, so that a state written before greedy-learning episodes existed still loads.
+  w.put<std::uint32_t>(0x4E524C47);  // "GLRN"
+  for (const Env& env : envs_) w.put<std::uint8_t>(env.greedy_learning ? 1 : 0);
   return w.s;
 }
 
@@ -348,6 +354,11 @@ void RolloutCore::load_state(const std::string& blob) {
         throw InputError("rollout state holds an unknown agent role " + std::to_string(static_cast<unsigned>(role)));
       }
     }
+  }
+  for (Env& env : envs_) env.greedy_learning = false;
+  if (r.pos != blob.size()) {
+    if (r.get<std::uint32_t>() != 0x4E524C47) throw InputError("rollout state: bad greedy-learning block");
+    for (Env& env : envs_) env.greedy_learning = r.get<std::uint8_t>() != 0;
   }
   if (r.pos != blob.size()) throw InputError("rollout state has trailing bytes");
 }

@@ -63,6 +63,7 @@ class RolloutCore {
   // The current episode of environment `env`: its world and every agent's role.
   const sim::World& world(std::size_t env) const { return envs_.at(env).world; }
   const std::vector<sim::AgentRole>& roles(std::size_t env) const { return envs_.at(env).roles; }
+  bool greedy_learning(std::size_t env) const { return envs_.at(env).greedy_learning; }
 
   EpisodeStats take_stats();
   // Batch rows whose input and value came from a segment cut's s' instead of a new observation and evaluation.
@@ -94,6 +95,7 @@ class RolloutCore {
   struct Env {
     sim::World world;
     std::vector<sim::AgentRole> roles;
+    bool greedy_learning = false;  // this episode's learning agents take the arg-max (and are trained on it)
     std::vector<AgentBuffer> buffers;
     std::int64_t episode = 0;
     SplitMix64 action_rng;

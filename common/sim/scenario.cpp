@@ -248,6 +248,8 @@ Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng) 
   }
   if (!any_learning) sc.roles[static_cast<std::size_t>(rng.uniform_int(0, n - 1))] = AgentRole::kLearning;
   for (std::size_t i = 0; i < sc.agents.size(); ++i) sc.agents[i].learning = sc.roles[i] == AgentRole::kLearning;
+  // Drawn last and only when asked for, so that the scenarios of runs without it stay bit for bit the same.
+  if (cfg.greedy_learning_share > 0.0) sc.greedy_learning = rng.uniform() < cfg.greedy_learning_share;
   return sc;
 }
 

@@ -43,12 +43,15 @@ struct ScenarioConfig {
   double clearance_m = 0.2;  // extra clearance of the rejection tests
   bool random_heading = true;  // U(-pi, pi) in training; false: face the goal
   PolicyMix mix;
+  // P(a scenario's learning agents act with the arg-max and are still trained on); 0 in the paper.
+  double greedy_learning_share = 0.0;
 };
 
 struct Scenario {
   ScenarioKind kind = ScenarioKind::kRandom;
   std::vector<AgentSpec> agents;  // `learning` is set from the roles
   std::vector<AgentRole> roles;
+  bool greedy_learning = false;  // the learning agents take the arg-max (ScenarioConfig::greedy_learning_share)
 };
 
 Scenario generate_training_scenario(const ScenarioConfig& cfg, SplitMix64& rng);

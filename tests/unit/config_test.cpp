@@ -348,6 +348,7 @@ TEST_CASE("config: validation names the key", "[config]") {
   check("scenario.p_swap=1.2", "scenario.p_swap");
   check("scenario.mix.learning=-1", "scenario.mix.learning");
   check("scenario.mix.greedy=1.5", "scenario.mix.greedy");
+  check("scenario.greedy_learning_share=-0.1", "scenario.greedy_learning_share");
   check("scenario.family=zigzag", "scenario.family");
   check("scenario.agent_count_exponent=5", "scenario.agent_count_exponent = 5 is out of range [-4, 4]");
   check("actor.encoder=nope", "actor.encoder = 'nope'");

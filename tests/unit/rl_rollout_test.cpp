@@ -238,3 +238,73 @@ TEST_CASE("greedy agents act with the shared policy's arg-max and are never trai
   CHECK(greedy_seen > 50);
   CHECK(greedy_argmax == greedy_seen);
 }
+
+TEST_CASE("greedy-learning episodes record the arg-max and its log-probability, the others keep sampling",
+          "[rl][rollout]") {
+  Nets nets;
+  rl::RolloutConfig c = cfg(8, 2.5);
+  c.scenario.greedy_learning_share = 0.5;
+  rl::RolloutCore core(c, *nets.actor, *nets.critic);
+  // Each segment is checked while its episode is still the environment's current one: its recorded action against
+  // the actor's arg-max on the recorded input (a batch of one).
+  struct ArgmaxCheck final : rl::ExperienceSink {
+    const rl::RolloutCore* core = nullptr;
+    snn::ActorNet<float>* actor = nullptr;
+    int greedy_steps = 0, greedy_argmax = 0, greedy_logp = 0, sampled_steps = 0, sampled_not_argmax = 0;
+    void push(rl::Segment&& s) override {
+      const bool greedy = core->greedy_learning(s.env);
+      const int k = actor->n_actions();
+      for (const rl::Transition& t : s.steps) {
+        snn::Batch<float> batch;
+        batch.add(t.host.data(), t.n, t.other.data());
+        std::vector<float> logits;
+        actor->act_logits(batch, logits);
+        const int best = snn::argmax(logits.data(), k);
+        if (greedy) {
+          ++greedy_steps;
+          greedy_argmax += t.action == best ? 1 : 0;
+          const auto logp = snn::log_softmax(logits, k);
+          greedy_logp += std::abs(logp[static_cast<std::size_t>(t.action)] - t.logp) < 1e-4f ? 1 : 0;
+        } else {
+          ++sampled_steps;
+          sampled_not_argmax += t.action != best ? 1 : 0;
+        }
+      }
+    }
+  } sink;
+  sink.core = &core;
+  sink.actor = nets.actor.get();
+  for (int step = 0; step < 200; ++step) core.step(sink, 0.1, 0);
+  CHECK(sink.greedy_steps > 50);
+  CHECK(sink.greedy_argmax == sink.greedy_steps);
+  CHECK(sink.greedy_logp == sink.greedy_steps);
+  CHECK(sink.sampled_steps > 50);
+  CHECK(sink.sampled_not_argmax > sink.sampled_steps / 4);  // the untrained policy is close to uniform
+}
+
+TEST_CASE("a rollout state round-trips its greedy-learning flags, and a state written without them still loads",
+          "[rl][rollout]") {
+  Nets nets;
+  rl::RolloutConfig c = cfg(5, 2.5);
+  c.scenario.greedy_learning_share = 0.5;
+  rl::RolloutCore a(c, *nets.actor, *nets.critic);
+  Capture sink;
+  int flagged = 0;
+  for (int s = 0; s < 200 && flagged == 0; ++s) {
+    a.step(sink, 0.2, 0);
+    for (std::size_t e = 0; e < 3; ++e) flagged += a.greedy_learning(e) ? 1 : 0;
+  }
+  REQUIRE(flagged > 0);
+  const std::string state = a.save_state();
+  rl::RolloutCore b(c, *nets.actor, *nets.critic);
+  b.load_state(state);
+  for (std::size_t e = 0; e < 3; ++e) CHECK(b.greedy_learning(e) == a.greedy_learning(e));
+  // The block older builds did not write: a 4-byte tag and one byte per environment.
+  rl::RolloutCore old(c, *nets.actor, *nets.critic);
+  old.load_state(state.substr(0, state.size() - 4 - 3));
+  for (std::size_t e = 0; e < 3; ++e) CHECK_FALSE(old.greedy_learning(e));
+  CHECK(old.save_state().substr(0, state.size() - 7) == state.substr(0, state.size() - 7));
+  std::string bad = state;
+  bad[state.size() - 7] ^= 0x5a;
+  CHECK_THROWS_WITH(b.load_state(bad), Catch::Contains("greedy-learning block"));
+}

@@ -214,6 +214,31 @@ TEST_CASE("the greedy share draws greedy agents that are not learning ones, and 
   CHECK(std::abs(static_cast<double>(greedy) / agents - 0.45) < 0.05);
 }
 
+TEST_CASE("a greedy-learning share flags that share of scenarios and leaves their agents and roles unchanged",
+          "[scenario]") {
+  sim::ScenarioConfig with, without;
+  with.max_agents = without.max_agents = 10;
+  with.greedy_learning_share = 0.3;
+  int flagged = 0;
+  const int scenarios = 1000;
+  for (std::uint64_t k = 0; k < scenarios; ++k) {
+    auto r1 = casrl::make_stream(23, {k});
+    auto r2 = r1;
+    const auto a = sim::generate_training_scenario(with, r1);
+    const auto b = sim::generate_training_scenario(without, r2);
+    flagged += a.greedy_learning ? 1 : 0;
+    CHECK_FALSE(b.greedy_learning);
+    REQUIRE(a.agents.size() == b.agents.size());
+    CHECK(a.roles == b.roles);
+    for (std::size_t i = 0; i < a.agents.size(); ++i) {
+      CHECK(a.agents[i].start_x == b.agents[i].start_x);
+      CHECK(a.agents[i].goal_y == b.agents[i].goal_y);
+      CHECK(a.agents[i].radius_m == b.agents[i].radius_m);
+    }
+  }
+  CHECK(std::abs(static_cast<double>(flagged) / scenarios - 0.3) < 0.05);
+}
+
 TEST_CASE("an agent-count exponent of 1 gives every N the same share of agents, 0 keeps the spec's uniform draw",
           "[scenario]") {
   sim::ScenarioConfig cfg;
