@@ -13,11 +13,11 @@
 namespace casrl::config {
 
 // "paper" (spec §6.5 widths, §7.1 PPO), "cpu" (same method, reduced widths), "cpu-wide" (cpu at twice the widths),
-// "cpu-wide-tune" (the last stage of the committed model: a cpu-wide checkpoint continued at a low lr), "tiny" (CI
-// smoke training). Throws UsageError listing the presets for an unknown name.
+// "cpu-wide-tune" (a cpu-wide checkpoint continued at a low lr), "cpu-wide-greedy" (cpu-wide-tune at 2e-5 with
+// greedy-learning scenarios), "tiny" (CI smoke training). Throws UsageError listing the presets for an unknown name.
 TrainConfig preset(const std::string& name);
 std::vector<std::string> preset_names();
-// The names for a help text: "paper | cpu | cpu-wide | cpu-wide-tune | tiny".
+// The names for a help text: "paper | cpu | cpu-wide | cpu-wide-tune | cpu-wide-greedy | tiny".
 std::string preset_choices();
 
 // preset, then the text file (if any), then each "key=value" override; validated.

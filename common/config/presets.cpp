@@ -171,6 +171,17 @@ TrainConfig cpu_wide_tune_preset() {
   return c;
 }
 
+// Arm GL in docs/results.md (session 25): cpu-wide-tune at cpu-wide's final lr, with the learning agents of 30 % of
+// the scenarios acting with the arg-max, as in Table I, and trained on it. Against the same run without them, the
+// stand-offs at N = 2-3 that greedy evaluation runs into become rarer.
+TrainConfig cpu_wide_greedy_preset() {
+  TrainConfig c = cpu_wide_tune_preset();
+  c.set_preset("cpu-wide-greedy");
+  set_schedule(c.mutable_ppo()->mutable_lr(), {{0, 2e-5}});
+  c.mutable_scenario()->set_greedy_learning_share(0.3);
+  return c;
+}
+
 // About a minute of training in CI: exercises every code path, learns nothing useful.
 TrainConfig tiny_preset() {
   TrainConfig c = paper_preset();
@@ -203,7 +214,9 @@ TrainConfig tiny_preset() {
 
 }  // namespace
 
-std::vector<std::string> preset_names() { return {"paper", "cpu", "cpu-wide", "cpu-wide-tune", "tiny"}; }
+std::vector<std::string> preset_names() {
+  return {"paper", "cpu", "cpu-wide", "cpu-wide-tune", "cpu-wide-greedy", "tiny"};
+}
 
 std::string preset_choices() { return join(preset_names(), " | "); }
 
@@ -212,6 +225,7 @@ TrainConfig preset(const std::string& name) {
   if (name == "cpu") return cpu_preset();
   if (name == "cpu-wide") return cpu_wide_preset();
   if (name == "cpu-wide-tune") return cpu_wide_tune_preset();
+  if (name == "cpu-wide-greedy") return cpu_wide_greedy_preset();
   if (name == "tiny") return tiny_preset();
   throw UsageError("unknown preset '" + name + "' (available: " + join(preset_names()) + ")");
 }

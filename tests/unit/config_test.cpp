@@ -35,8 +35,8 @@ TEST_CASE("config: every preset validates", "[config]") {
     CHECK_NOTHROW(cfg::validate(c));
   }
   CHECK_THAT(usage_message([] { cfg::preset("gpu"); }),
-             Contains("gpu") && Contains("paper, cpu, cpu-wide, cpu-wide-tune, tiny"));
-  CHECK(cfg::preset_choices() == "paper | cpu | cpu-wide | cpu-wide-tune | tiny");
+             Contains("gpu") && Contains("paper, cpu, cpu-wide, cpu-wide-tune, cpu-wide-greedy, tiny"));
+  CHECK(cfg::preset_choices() == "paper | cpu | cpu-wide | cpu-wide-tune | cpu-wide-greedy | tiny");
 }
 
 TEST_CASE("config: cpu-wide is the cpu recipe at twice the widths, its learning rate dropped at 7380", "[config]") {
@@ -74,6 +74,21 @@ TEST_CASE("config: cpu-wide-tune is cpu-wide at lr 4e-6 throughout, with N drawn
   *same.mutable_ppo()->mutable_lr() = wide.ppo().lr();
   same.mutable_scenario()->set_agent_count_exponent(wide.scenario().agent_count_exponent());
   CHECK(same.SerializeAsString() == wide.SerializeAsString());
+}
+
+TEST_CASE("config: cpu-wide-greedy is cpu-wide-tune at lr 2e-5 with 30 % greedy-learning scenarios", "[config]") {
+  const auto tune = cfg::preset("cpu-wide-tune");
+  const auto greedy = cfg::preset("cpu-wide-greedy");
+  REQUIRE(greedy.ppo().lr().size() == 1);
+  CHECK((greedy.ppo().lr(0).from_update() == 0 && greedy.ppo().lr(0).value() == 2e-5));
+  CHECK(greedy.scenario().greedy_learning_share() == 0.3);
+  CHECK(tune.scenario().greedy_learning_share() == 0.0);
+  CHECK(cfg::preset("paper").scenario().greedy_learning_share() == 0.0);
+  auto same = greedy;
+  same.set_preset("cpu-wide-tune");
+  *same.mutable_ppo()->mutable_lr() = tune.ppo().lr();
+  same.mutable_scenario()->set_greedy_learning_share(0.0);
+  CHECK(same.SerializeAsString() == tune.SerializeAsString());
 }
 
 TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {
