@@ -1,5 +1,5 @@
 // The presets: paper (spec widths and constants), cpu (same method, reduced widths), cpu-wide (cpu at twice the
-// widths), cpu-wide-tune (cpu-wide's last stage, which made the committed model), tiny (CI smoke training).
+// widths), cpu-wide-tune and cpu-wide-greedy (the later stages of the committed model), tiny (CI smoke training).
 #include "config/config.h"
 
 #include <type_traits>
@@ -159,7 +159,7 @@ TrainConfig cpu_wide_preset() {
   return c;
 }
 
-// The last stage of models/casrl-cpu.ckpt (arm WZ): a cpu-wide checkpoint continued (--init-from) at a fifth of its
+// Arm WZ, the second stage of models/casrl-cpu.ckpt: a cpu-wide checkpoint continued (--init-from) at a fifth of its
 // final lr, with N drawn uniformly per agent-step rather than per scenario. At lr 2e-5 validation scores swing by
 // about +-10 between snapshots; here they stay within a few points of the start, drifting slowly up
 // (docs/results.md, sessions 14 and 20).
@@ -171,9 +171,9 @@ TrainConfig cpu_wide_tune_preset() {
   return c;
 }
 
-// Arm GL in docs/results.md (session 25): cpu-wide-tune at cpu-wide's final lr, with the learning agents of 30 % of
-// the scenarios acting with the arg-max, as in Table I, and trained on it. Against the same run without them, the
-// stand-offs at N = 2-3 that greedy evaluation runs into become rarer.
+// Arm GL in docs/results.md (session 25), the last stage of models/casrl-cpu.ckpt: cpu-wide-tune at cpu-wide's final
+// lr, with the learning agents of 30 % of the scenarios acting with the arg-max, as in Table I, and trained on it.
+// Against the same run without them, the stand-offs at N = 2-3 that greedy evaluation runs into become rarer.
 TrainConfig cpu_wide_greedy_preset() {
   TrainConfig c = cpu_wide_tune_preset();
   c.set_preset("cpu-wide-greedy");

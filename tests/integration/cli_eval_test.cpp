@@ -174,9 +174,9 @@ TEST_CASE("sampled actions of a checkpoint are labelled apart from greedy ones a
 TEST_CASE("explain-stuck accounts for every stuck agent of the table with its last decision", "[cli][eval]") {
   const fs::path out = fresh_dir("explain");
   const fs::path tc = out / "tc";
-  // Two of the eight cases of the N = 2 set where the committed model (arm WZ, update 8900) gets stuck, 102 and 172
-  // (all eight frozen), and two where it does not.
-  write_n2_cases(tc, {"0", "1", "102", "172"});
+  // The one case of the N = 2 set where the committed model (arm GL, update 9700) gets stuck, 76 (frozen), and three
+  // where it does not.
+  write_n2_cases(tc, {"0", "1", "76", "172"});
   const std::string model = std::string(CASRL_SOURCE_DIR) + "/models/casrl-cpu.ckpt";
   const Result r = run("eval --policy ckpt:" + model + " --agents 2 --threads 1 --explain-stuck --testcases " +
                        tc.string() + " --out " + out.string());

@@ -22,8 +22,8 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
     int n;
     int collisions, stuck, successes;
   };
-  // docs/results.md (arm WZ, update 8900): N=2 1.6 = 0.0 + 1.6 (492 at goal); N=4 4.4 = 0.2 + 4.2 (478 at goal).
-  for (const Row r : {Row{2, 0, 8, 492}, Row{4, 1, 21, 478}}) {
+  // docs/results.md (arm GL, update 9700): N=2 0.2 = 0.0 + 0.2 (499 at goal); N=4 4.0 = 0.4 + 3.6 (480 at goal).
+  for (const Row r : {Row{2, 0, 1, 499}, Row{4, 2, 18, 480}}) {
     const auto cases = casrl::sim::load_test_cases(
         casrl::sim::test_case_path(fs::path(CASRL_SHARED_DIR) / "data" / "testcases", r.n));
     ev::EvalOptions opt;
@@ -36,21 +36,22 @@ TEST_CASE("models/casrl-cpu.ckpt reproduces docs/results.md at N = 2 and 4", "[m
   }
 }
 
-TEST_CASE("models/casrl-cpu.ckpt has the networks of cpu-wide and the method of its last stage, cpu-wide-tune",
+TEST_CASE("models/casrl-cpu.ckpt has the networks of cpu-wide and the method of its last stage, cpu-wide-greedy",
           "[model][regression]") {
   const auto ck = casrl::config::read_checkpoint(fs::path(CASRL_SOURCE_DIR) / "models" / "casrl-cpu.ckpt");
-  // cpu-wide to update 8800, then cpu-wide-tune (--init-from): a checkpoint stores the method of its last stage.
-  const auto tune = casrl::config::preset("cpu-wide-tune");
-  CHECK(ck.config().actor().SerializeAsString() == tune.actor().SerializeAsString());
-  CHECK(ck.config().critic().SerializeAsString() == tune.critic().SerializeAsString());
+  // cpu-wide to update 8800, cpu-wide-tune to 8900, then cpu-wide-greedy (each stage --init-from the one before):
+  // a checkpoint stores the method of its last stage.
+  const auto last = casrl::config::preset("cpu-wide-greedy");
+  CHECK(ck.config().actor().SerializeAsString() == last.actor().SerializeAsString());
+  CHECK(ck.config().critic().SerializeAsString() == last.critic().SerializeAsString());
   // The whole method too: only the run's length, threads, cadences and the preset's name may differ.
   auto method = ck.config();
-  method.set_preset(tune.preset());
-  method.set_updates(tune.updates());
-  method.set_threads(tune.threads());
-  method.set_checkpoint_every(tune.checkpoint_every());
-  method.set_eval_episodes(tune.eval_episodes());
-  method.set_eval_every(tune.eval_every());
-  CHECK(casrl::config::method_difference(tune, method).empty());
-  CHECK(method.SerializeAsString() == tune.SerializeAsString());
+  method.set_preset(last.preset());
+  method.set_updates(last.updates());
+  method.set_threads(last.threads());
+  method.set_checkpoint_every(last.checkpoint_every());
+  method.set_eval_episodes(last.eval_episodes());
+  method.set_eval_every(last.eval_every());
+  CHECK(casrl::config::method_difference(last, method).empty());
+  CHECK(method.SerializeAsString() == last.SerializeAsString());
 }
