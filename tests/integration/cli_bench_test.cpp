@@ -39,21 +39,23 @@ const std::string kDomain = std::to_string(casrl::testing::domain_base() + 41);
 
 TEST_CASE("bench dds decodes every weight version in every peer and receives every paced trajectory",
           "[cli][bench][dds]") {
-  // Paced well below loopback capacity, so every transition sent must arrive (flat out, the reader may drop).
-  const auto r = run_cli("bench dds --peers 2 --versions 3 --seconds 1 --workers 1,2 --rate 20000 --batch-kib 16 "
+  // Paced well below loopback capacity, so every transition sent must arrive (flat out, the reader may drop). The
+  // writers keep the last 32 batches (casrl_qos.xml): at 5,000 transitions/s that is ~0.8 s of a stalled reader
+  // before one is lost. At 20,000/s (~0.2 s) a loaded CI machine lost 2.2 % once (batch p99 96 ms).
+  const auto r = run_cli("bench dds --peers 2 --versions 3 --seconds 1 --workers 1,2 --rate 5000 --batch-kib 16 "
                          "--domain " + kDomain);
   INFO(r.output);
   REQUIRE(r.code == 0);
   CHECK(count(r.output, "weights broadcast: preset cpu (0.63 MiB), 2 peer processes, 3 versions") == 1);
   CHECK(count(r.output, "3 of 3 versions seen") == 1);
-  CHECK(count(r.output, "trajectories: 1 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
-  CHECK(count(r.output, "trajectories: 2 publisher process(es), 16 KiB batches, paced 20000 transitions/s") == 1);
+  CHECK(count(r.output, "trajectories: 1 publisher process(es), 16 KiB batches, paced 5000 transitions/s") == 1);
+  CHECK(count(r.output, "trajectories: 2 publisher process(es), 16 KiB batches, paced 5000 transitions/s") == 1);
   CHECK(count(r.output, "received 100.0% of sent, 0 rejected") == 2);
-  // The publishers send together: two paced at 20,000/s deliver ~40,000/s, not one's rate spread over a
-  // staggered span (~21,000/s before the common start). Under ThreadSanitizer discovery may outlast the margin.
+  // The publishers send together: two paced at 5,000/s deliver ~10,000/s, not one's rate spread over a
+  // staggered span (~5,000/s before the common start). Under ThreadSanitizer discovery may outlast the margin.
   if (casrl::testing::kSlowdown == 1) {
     CHECK(r.output.find("matched after the common start") == std::string::npos);
-    CHECK(delivered_per_s(r.output, 2) > 1.5 * 20000);
+    CHECK(delivered_per_s(r.output, 2) > 1.5 * 5000);
   }
 }
 

@@ -48,6 +48,13 @@ rl::RolloutConfig cfg(int t_train, double ratio) {
   return c;
 }
 
+// Half the scenarios greedy-learning, so that both kinds come up within a few episodes.
+rl::RolloutConfig greedy_learning_cfg(int t_train) {
+  rl::RolloutConfig c = cfg(t_train, 2.5);
+  c.scenario.greedy_learning_share = 0.5;
+  return c;
+}
+
 }  // namespace
 
 TEST_CASE("segments are cut at T_train and bootstrap from V of the next observation", "[rl][rollout]") {
@@ -242,8 +249,7 @@ TEST_CASE("greedy agents act with the shared policy's arg-max and are never trai
 TEST_CASE("greedy-learning episodes record the arg-max and its log-probability, the others keep sampling",
           "[rl][rollout]") {
   Nets nets;
-  rl::RolloutConfig c = cfg(8, 2.5);
-  c.scenario.greedy_learning_share = 0.5;
+  const rl::RolloutConfig c = greedy_learning_cfg(8);
   rl::RolloutCore core(c, *nets.actor, *nets.critic);
   // Each segment is checked while its episode is still the environment's current one: its recorded action against
   // the actor's arg-max on the recorded input (a batch of one).
@@ -285,8 +291,7 @@ TEST_CASE("greedy-learning episodes record the arg-max and its log-probability, 
 TEST_CASE("a rollout state round-trips its greedy-learning flags, and a state written without them still loads",
           "[rl][rollout]") {
   Nets nets;
-  rl::RolloutConfig c = cfg(5, 2.5);
-  c.scenario.greedy_learning_share = 0.5;
+  const rl::RolloutConfig c = greedy_learning_cfg(5);
   rl::RolloutCore a(c, *nets.actor, *nets.critic);
   Capture sink;
   int flagged = 0;
