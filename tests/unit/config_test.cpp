@@ -89,6 +89,9 @@ TEST_CASE("config: cpu-wide-greedy is cpu-wide-tune at lr 2e-5 with 30 % greedy-
   *same.mutable_ppo()->mutable_lr() = tune.ppo().lr();
   same.mutable_scenario()->set_greedy_learning_share(0.0);
   CHECK(same.SerializeAsString() == tune.SerializeAsString());
+  // The share reaches the scenario generator the rollouts use.
+  CHECK(cfg::scenario_config(greedy, 10).greedy_learning_share == 0.3);
+  CHECK(cfg::scenario_config(tune, 10).greedy_learning_share == 0.0);
 }
 
 TEST_CASE("config: paper preset matches spec 6.5 and 7.1", "[config]") {

@@ -305,11 +305,12 @@ TEST_CASE("a rollout state round-trips its greedy-learning flags, and a state wr
   b.load_state(state);
   for (std::size_t e = 0; e < 3; ++e) CHECK(b.greedy_learning(e) == a.greedy_learning(e));
   // The block older builds did not write: a 4-byte tag and one byte per environment.
+  const std::size_t older = state.size() - 4 - static_cast<std::size_t>(c.num_envs);
   rl::RolloutCore old(c, *nets.actor, *nets.critic);
-  old.load_state(state.substr(0, state.size() - 4 - 3));
+  old.load_state(state.substr(0, older));
   for (std::size_t e = 0; e < 3; ++e) CHECK_FALSE(old.greedy_learning(e));
-  CHECK(old.save_state().substr(0, state.size() - 7) == state.substr(0, state.size() - 7));
+  CHECK(old.save_state().substr(0, older) == state.substr(0, older));
   std::string bad = state;
-  bad[state.size() - 7] ^= 0x5a;
+  bad[older] ^= 0x5a;  // the tag
   CHECK_THROWS_WITH(b.load_state(bad), Catch::Contains("greedy-learning block"));
 }
